@@ -1,0 +1,156 @@
+"""Transmission design limits: the ratio bounds of eq. (15), constraints (19)-(21), and the
+maximum speed and maximum grade of a planetary design (k, i1, i0) — Table 5's columns.
+
+One definition of each constraint serves the sizing programs, the ratios NLP, the PSO and the
+grid search; every function broadcasts over arrays of designs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from formulations.errors import InputError
+from formulations.motor import MG1_SPEC, MG2_SPEC, MotorSpec
+from formulations.units import grade_pct_to_rad, rad_to_grade_pct
+from formulations.vehicle import Vehicle
+
+K_BOUNDS = (1.5, 4.0)  # structural range of the planetary characteristic parameter (section 3.3.1)
+
+
+def validate_design(k, i1, i0) -> None:
+    """Raise :class:`InputError` unless 1.5 ≤ k ≤ 4 and the ratios are positive and finite."""
+    k, i1, i0 = (np.asarray(x, dtype=float) for x in (k, i1, i0))
+    if not np.all(np.isfinite(k) & (k >= K_BOUNDS[0]) & (k <= K_BOUNDS[1])):
+        raise InputError(f"design: k must be in [{K_BOUNDS[0]}, {K_BOUNDS[1]}], got {k}")
+    for name, value in (("i1", i1), ("i0", i0)):
+        if not np.all(np.isfinite(value) & (value > 0)):
+            raise InputError(f"design: {name} must be a positive ratio, got {value}")
+
+
+@dataclass(frozen=True)
+class PlanetaryDesign:
+    """Transmission parameters of the dual-motor car: k (ring/sun), i1 (MG2 fixed gear), i0 (final)."""
+
+    k: float
+    i1: float
+    i0: float
+
+    def __post_init__(self) -> None:
+        validate_design(self.k, self.i1, self.i0)
+
+    def as_dict(self) -> dict[str, float]:
+        return {"k": self.k, "i1": self.i1, "i0": self.i0}
+
+
+PRIMARY_DESIGN = PlanetaryDesign(2.6, 1.9, 3.7)  # section 3.3.1, Table 5 "primary"
+PAPER_OPTIMIZED_DESIGN = PlanetaryDesign(2.4, 1.8, 4.1)  # Table 5 "optimized" / Table 6
+SINGLE_FINAL_DRIVE = 8.28  # Table 1 baseline
+
+
+def _traction_per_torque(vehicle: Vehicle) -> float:
+    """r/η_t: wheel-torque to motor-side conversion used in (15), (19), (20), m."""
+    return vehicle.wheel_radius_m / vehicle.transmission_efficiency
+
+
+def grade_force_n(vehicle: Vehicle, grade_pct: float | None = None) -> float:
+    """m·g·(f·cos α + sin α) at the target grade (Table 1: 28 %), N."""
+    alpha = grade_pct_to_rad(vehicle.max_grade_pct if grade_pct is None else grade_pct)
+    return float(vehicle.weight_n * (vehicle.rolling_coefficient * np.cos(alpha) + np.sin(alpha)))
+
+
+def ratio_bounds(vehicle: Vehicle, max_torque_nm: float, max_speed_rpm: float) -> tuple[float, float]:
+    """Eq. (15): total-ratio interval [grade limit, top-speed limit] for one motor."""
+    low = grade_force_n(vehicle) * _traction_per_torque(vehicle) / max_torque_nm
+    high = 0.377 * max_speed_rpm * vehicle.wheel_radius_m / vehicle.max_speed_kmh
+    return low, high
+
+
+def min_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC) -> float:
+    """Lower bound of i0·(1+k) from (19): MG1 alone climbs the target grade."""
+    return grade_force_n(vehicle) * _traction_per_torque(vehicle) / mg1.max_torque_nm
+
+
+def max_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC) -> float:
+    """Upper bound of i0·(1+k) from (20): MG1's peak tractive force stays below adhesion
+    ``F_Z·φ`` (F_Z = driven-axle share of the weight)."""
+    f_z = vehicle.driven_axle_load_share * vehicle.weight_n
+    return f_z * vehicle.adhesion_coefficient * _traction_per_torque(vehicle) / mg1.max_torque_nm
+
+
+def coupled_max_speed_kmh(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC):
+    """Kinematic top speed in speed coupling, both motors at maximum speed (Willis, eq. 5), km/h.
+
+    ``u = 0.377·r·(n1/(1+k) + k·n2/(i1·(1+k)))/i0`` — the right-hand side of (21) solved for u.
+    """
+    k, i1, i0 = (np.asarray(x, dtype=float) for x in (k, i1, i0))
+    carrier_rpm = mg1.max_speed_rpm / (1 + k) + k * mg2.max_speed_rpm / (i1 * (1 + k))
+    return 0.377 * carrier_rpm * vehicle.wheel_radius_m / i0
+
+
+def constraint_values(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC):
+    """Constraints (19)-(21) as ``g ≤ 0`` (dimensionless, scaled by their bound), shape (..., 3).
+
+    (19) grade: ``min_ratio − i0·(1+k) ≤ 0``; (20) adhesion: ``i0·(1+k) − max_ratio ≤ 0``;
+    (21) top speed: ``u_max − coupled_max_speed ≤ 0``.
+    """
+    k, i1, i0 = (np.asarray(x, dtype=float) for x in (k, i1, i0))
+    total = i0 * (1 + k)
+    lo, hi = min_mg1_ratio(vehicle, mg1), max_mg1_ratio(vehicle, mg1)
+    g19 = (lo - total) / lo
+    g20 = (total - hi) / hi
+    g21 = (vehicle.max_speed_kmh - coupled_max_speed_kmh(k, i1, i0, vehicle, mg1, mg2)) / vehicle.max_speed_kmh
+    return np.stack([g19, g20, g21], axis=-1)
+
+
+def is_feasible(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC, tol: float = 1e-12):
+    """True where (19)-(21) and the k bounds hold."""
+    k_arr = np.asarray(k, dtype=float)
+    in_bounds = (k_arr >= K_BOUNDS[0]) & (k_arr <= K_BOUNDS[1])
+    return in_bounds & np.all(constraint_values(k, i1, i0, vehicle, mg1, mg2) <= tol, axis=-1)
+
+
+def grade_from_force(vehicle: Vehicle, force_n):
+    """Steepest grade (%) where ``m·g·(f·cos α + sin α) = force_n`` (no aero, as in eq. 19)."""
+    f = vehicle.rolling_coefficient
+    x = np.clip(np.asarray(force_n, dtype=float) / (vehicle.weight_n * np.hypot(1.0, f)), -1.0, 1.0)
+    return rad_to_grade_pct(np.arcsin(x) - np.arctan(f))
+
+
+def mg1_max_grade_pct(k, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC):
+    """Maximum grade in MG1 mode (the highest-torque mode, eq. 2), %: Table 5's climbing grade.
+
+    Speed coupling cannot exceed it: its carrier torque is capped by MG1's share (eq. 6)."""
+    force = mg1.max_torque_nm * (1 + np.asarray(k, float)) * np.asarray(i0, float) / _traction_per_torque(vehicle)
+    return grade_from_force(vehicle, force)
+
+
+def single_max_speed_kmh(vehicle: Vehicle, spec: MotorSpec, ratio: float = SINGLE_FINAL_DRIVE) -> float:
+    """Kinematic top speed of the single-motor car, km/h."""
+    return float(0.377 * spec.max_speed_rpm * vehicle.wheel_radius_m / ratio)
+
+
+def single_max_grade_pct(vehicle: Vehicle, spec: MotorSpec, ratio: float = SINGLE_FINAL_DRIVE) -> float:
+    return float(grade_from_force(vehicle, spec.max_torque_nm * ratio / _traction_per_torque(vehicle)))
+
+
+def speed_ratio_kmh_per_rpm(vehicle: Vehicle, total_ratio):
+    """Eq. (13): vehicle speed per motor rpm for a total ratio, ``u = 0.377·r·n/i`` (km/h/rpm)."""
+    return 0.377 * vehicle.wheel_radius_m / np.asarray(total_ratio, dtype=float)
+
+
+def motor_rpm_at(vehicle: Vehicle, speed_kmh, total_ratio):
+    """Eq. (13) solved for n: motor speed (rpm) at a vehicle speed (km/h) through ``total_ratio``."""
+    return np.asarray(speed_kmh, dtype=float) / speed_ratio_kmh_per_rpm(vehicle, total_ratio)
+
+
+def mg1_ratio(k, i0):
+    """Total ratio MG1 -> wheel in MG1 mode: i0·(1+k) (eq. 1)."""
+    return np.asarray(i0, float) * (1 + np.asarray(k, float))
+
+
+def mg2_ratio(k, i1, i0):
+    """Total ratio MG2 -> wheel in MG2 mode: i0·i1·(1+k)/k (eq. 3)."""
+    k = np.asarray(k, float)
+    return np.asarray(i0, float) * np.asarray(i1, float) * (1 + k) / k

@@ -1,0 +1,185 @@
+"""The target vehicle (Table 1), its road load, and the sizing equations (7)-(12) of the study.
+
+One road-load function serves every equation that needs a tractive force: the demand-power
+equations (7)-(9), the battery sizing (11), the PSO objective (18) and the simulation. In SI,
+``½·ρ·C_D·A·v²`` with ``ρ = 2·3.6²/21.15`` equals the paper's ``C_D·A·u²/21.15`` (u in km/h).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from formulations.errors import InputError
+from formulations.units import G_M_S2, KMH_PER_MS, grade_pct_to_rad, kmh_to_ms
+
+AIR_DENSITY_PAPER_KG_M3 = 2.0 * KMH_PER_MS**2 / 21.15  # ≈ 1.2255; reproduces C_D·A·u²/21.15
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Vehicle parameters and performance targets (Table 1 of the study; SI units)."""
+
+    mass_kg: float = 1750.0
+    frontal_area_m2: float = 2.35
+    drag_coefficient: float = 0.3
+    rolling_coefficient: float = 0.012
+    wheel_radius_m: float = 0.31
+    transmission_efficiency: float = 0.95
+    rotating_mass_factor: float = 1.04
+    air_density_kg_m3: float = AIR_DENSITY_PAPER_KG_M3
+    gravity_m_s2: float = G_M_S2
+    # performance targets (Table 1)
+    max_speed_kmh: float = 130.0
+    accel_targets: tuple[tuple[float, float], ...] = ((50.0, 4.5), (100.0, 12.0))  # (km/h, s)
+    max_grade_pct: float = 28.0
+    grade_speed_kmh: float = 20.0
+    cruise_speed_kmh: float = 60.0
+    cruise_range_km: float = 480.0
+    # front-axle share of the weight and road adhesion coefficient used by constraint (20)
+    driven_axle_load_share: float = 0.5
+    adhesion_coefficient: float = 0.75
+
+    def __post_init__(self) -> None:
+        positive = [
+            "mass_kg", "frontal_area_m2", "drag_coefficient", "wheel_radius_m",
+            "air_density_kg_m3", "gravity_m_s2", "max_speed_kmh", "grade_speed_kmh",
+            "cruise_speed_kmh", "cruise_range_km", "adhesion_coefficient",
+        ]
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise InputError(f"vehicle: {name} must be a positive number, got {value!r}")
+        if not 0.0 <= self.rolling_coefficient < 0.1:
+            raise InputError(f"vehicle: rolling_coefficient must be in [0, 0.1), got {self.rolling_coefficient!r}")
+        if not 0.0 < self.transmission_efficiency <= 1.0:
+            raise InputError(
+                f"vehicle: transmission_efficiency must be in (0, 1], got {self.transmission_efficiency!r}"
+            )
+        if not 1.0 <= self.rotating_mass_factor < 2.0:
+            raise InputError(f"vehicle: rotating_mass_factor must be in [1, 2), got {self.rotating_mass_factor!r}")
+        if not 0.0 < self.driven_axle_load_share <= 1.0:
+            raise InputError(
+                f"vehicle: driven_axle_load_share must be in (0, 1], got {self.driven_axle_load_share!r}"
+            )
+        if not 0.0 <= self.max_grade_pct <= 100.0:
+            raise InputError(f"vehicle: max_grade_pct must be in [0, 100], got {self.max_grade_pct!r}")
+        for speed_kmh, time_s in self.accel_targets:
+            if speed_kmh <= 0 or time_s <= 0:
+                raise InputError(f"vehicle: accel_targets must be positive (km/h, s) pairs, got {self.accel_targets!r}")
+
+    @property
+    def weight_n(self) -> float:
+        """m·g, N."""
+        return self.mass_kg * self.gravity_m_s2
+
+    @property
+    def drag_area_m2(self) -> float:
+        """C_D·A, m²."""
+        return self.drag_coefficient * self.frontal_area_m2
+
+    def as_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def road_load_force_n(vehicle: Vehicle, speed_ms, accel_ms2=0.0, grade_rad=0.0, moving=None):
+    """Tractive force at the wheels, N (positive = propulsion needed). Eq. (18)'s bracket.
+
+    ``F = m·g·(f·cos α + sin α) + ½·ρ·C_D·A·v² + δ·m·a``; rolling and grade act only while
+    ``moving`` (default: ``speed_ms > 0``). Arrays broadcast.
+    """
+    v = np.asarray(speed_ms, dtype=float)
+    if moving is None:
+        moving = v > 0.0
+    gravity = vehicle.weight_n * (
+        vehicle.rolling_coefficient * np.cos(grade_rad) + np.sin(grade_rad)
+    )
+    aero = 0.5 * vehicle.air_density_kg_m3 * vehicle.drag_area_m2 * v**2
+    inertia = vehicle.rotating_mass_factor * vehicle.mass_kg * np.asarray(accel_ms2, dtype=float)
+    return np.where(moving, gravity, 0.0) + aero + inertia
+
+
+def p_max_top_speed_w(vehicle: Vehicle) -> float:
+    """Eq. (7): power to cruise at the maximum speed on the level, W (at the motor, /η_t)."""
+    v = kmh_to_ms(vehicle.max_speed_kmh)
+    return float(v * road_load_force_n(vehicle, v) / vehicle.transmission_efficiency)
+
+
+def p_max_acceleration_w(
+    vehicle: Vehicle, final_speed_kmh: float, time_s: float, step_s: float = 0.1, exponent: float = 0.5
+) -> float:
+    """Eq. (8): power at the end of an acceleration to ``final_speed_kmh`` in ``time_s``, W.
+
+    The speed profile is ``u(t) = u_m·(t/t_m)^x`` (x = 0.5, the paper's fitting coefficient); the
+    inertia term is the paper's ``δ·m·v_m²·[1 − ((t_m − dt)/t_m)^x]/dt``. The paper does not state
+    dt; ``step_s = 0.1 s`` reproduces its 77.5 kW. Rolling and aero at u_m are added.
+    """
+    v = kmh_to_ms(final_speed_kmh)
+    inertia_power_w = (
+        vehicle.rotating_mass_factor * vehicle.mass_kg * v**2
+        * (1.0 - ((time_s - step_s) / time_s) ** exponent) / step_s
+    )
+    steady_power_w = v * float(road_load_force_n(vehicle, v))
+    return float((inertia_power_w + steady_power_w) / vehicle.transmission_efficiency)
+
+
+def p_max_grade_w(vehicle: Vehicle) -> float:
+    """Eq. (9): power to climb the maximum grade at ``grade_speed_kmh``, W."""
+    v = kmh_to_ms(vehicle.grade_speed_kmh)
+    alpha = grade_pct_to_rad(vehicle.max_grade_pct)
+    return float(v * road_load_force_n(vehicle, v, grade_rad=alpha) / vehicle.transmission_efficiency)
+
+
+@dataclass(frozen=True)
+class PowerSizing:
+    """Result of eqs (7)-(10), W."""
+
+    p_max1_w: float  # top speed, eq. (7)
+    p_max2_w: float  # acceleration, eq. (8) (the most demanding of the targets)
+    p_max3_w: float  # grade, eq. (9)
+    p_max_w: float  # eq. (10) after rounding up to ``rounding_w``
+
+
+def size_power(vehicle: Vehicle, rounding_w: float = 10e3) -> PowerSizing:
+    """Eqs (7)-(10): demand power; the design value rounds the maximum up to a multiple of
+    ``rounding_w`` (10 kW: 77.5 -> 80 kW as in the paper)."""
+    p1 = p_max_top_speed_w(vehicle)
+    p2 = max(p_max_acceleration_w(vehicle, u, t) for u, t in vehicle.accel_targets)
+    p3 = p_max_grade_w(vehicle)
+    return PowerSizing(p1, p2, p3, round_up(max(p1, p2, p3), rounding_w))
+
+
+def cruise_energy_j(vehicle: Vehicle) -> float:
+    """Eq. (11): battery energy for the range at constant cruise speed, J."""
+    v = kmh_to_ms(vehicle.cruise_speed_kmh)
+    power_w = v * float(road_load_force_n(vehicle, v)) / vehicle.transmission_efficiency
+    return power_w * (vehicle.cruise_range_km * 1e3 / v)
+
+
+@dataclass(frozen=True)
+class BatterySizing:
+    """Result of eqs (11)-(12)."""
+
+    energy_required_j: float
+    pack_voltage_v: float
+    capacity_required_ah: float
+    capacity_ah: float  # rounded up to ``rounding_ah``
+
+
+def size_battery(
+    vehicle: Vehicle, pack_voltage_v: float = 360.0, soc_window: float = 0.9, rounding_ah: float = 5.0
+) -> BatterySizing:
+    """Eqs (11)-(12): ``U·C·ζ_SOC ≥ W_1`` with U = 360 V (98 × 3.7 V, as the paper rounds it) and
+    ζ_SOC = 0.9; the chosen capacity rounds up to a multiple of ``rounding_ah`` (141.2 -> 145 Ah)."""
+    if pack_voltage_v <= 0 or not 0 < soc_window <= 1:
+        raise InputError("battery sizing: pack_voltage_v must be > 0 and soc_window in (0, 1]")
+    energy_j = cruise_energy_j(vehicle)
+    capacity_ah = energy_j / 3600.0 / (pack_voltage_v * soc_window)
+    return BatterySizing(energy_j, pack_voltage_v, capacity_ah, round_up(capacity_ah, rounding_ah))
+
+
+def round_up(value: float, step: float) -> float:
+    """Smallest multiple of ``step`` that is ≥ ``value`` (tolerant to float noise)."""
+    return step * math.ceil(value / step - 1e-9)

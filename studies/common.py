@@ -1,0 +1,108 @@
+"""What every study shares: its options, its result (results.json part + tidy tables), the
+context that carries earlier studies' results, and the command-line error convention.
+
+A study is a module with ``run(ctx: StudyContext) -> StudyResult``; it assembles tables from
+``formulations`` and ``solvers`` and holds no physics of its own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from formulations.errors import InputError
+
+
+@dataclass
+class StudyOptions:
+    """Options of one ``reproduce_tables`` run."""
+
+    out_dir: Path = Path("build")
+    quick: bool = False  # shrink PSO/DP/grid sizes for a look in well under a minute
+    seed: int = 0
+    progress: bool = True
+
+
+@dataclass
+class StudyResult:
+    """A study's output: ``results`` goes to results.json under ``name``; each table to
+    ``tables/<table name>.csv``; ``summary`` lines to the final console summary."""
+
+    name: str
+    results: dict[str, Any]
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    summary: list[str] = field(default_factory=list)
+
+
+@dataclass
+class StudyContext:
+    """Options plus what earlier studies of the same run produced (``results[name]``) and a
+    cache for expensive shared objects (keyed by the study that made them)."""
+
+    options: StudyOptions = field(default_factory=StudyOptions)
+    results: dict[str, StudyResult] = field(default_factory=dict)
+    cache: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def quick(self) -> bool:
+        return self.options.quick
+
+    @property
+    def seed(self) -> int:
+        return self.options.seed
+
+
+def jsonable(value: Any) -> Any:
+    """Convert numpy scalars/arrays and tuples to JSON types; NaN and ±inf become None."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [jsonable(v) for v in value.tolist()]
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    return value
+
+
+def pct_diff(ours: float | None, paper: float | None) -> float | None:
+    """Relative deviation of ours from the paper's value, %."""
+    if ours is None or paper is None or paper == 0:
+        return None
+    return 100.0 * (ours - paper) / paper
+
+
+def run_cli(main: Callable[[list[str] | None], int], argv: list[str] | None = None) -> None:
+    """Run a command-line ``main``: bad input exits 2 with one line (a traceback only with
+    ``--debug``)."""
+    args = sys.argv[1:] if argv is None else argv
+    debug = "--debug" in args
+    try:
+        code = main(args)
+    except InputError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)
+    sys.exit(code or 0)
+
+
+def add_debug_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--debug", action="store_true", help="show a traceback on errors")

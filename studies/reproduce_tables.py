@@ -1,0 +1,149 @@
+"""``python -m studies.reproduce_tables``: run the studies, write results.json, the tables
+(CSV), the figures and the report (LaTeX, and PDF when a TeX engine is present).
+
+Studies run in the order of ``STUDIES``; a later study may use an earlier one's results through
+the context. A study module that does not exist yet is reported as "not built" and skipped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from formulations.errors import InputError
+from studies.common import StudyContext, StudyOptions, StudyResult, add_debug_flag, jsonable, run_cli
+
+STUDIES: dict[str, str] = {
+    "sizing": "studies.sizing",
+    "cycle_stats": "studies.cycle_stats",
+    "motor_matching": "studies.motor_matching",
+    "transmission": "studies.transmission_pso",
+    "energy_comparison": "studies.energy_comparison",
+    "relaxation": "studies.relaxation",
+    "pso_vs_dp": "studies.pso_vs_dp",
+    "performance": "studies.performance",
+    "pareto": "studies.pareto",
+}
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="python -m studies.reproduce_tables",
+        description="Rebuild every table and figure of the study (results.json, tables/*.csv, "
+        "figures/*.png, report.tex and report.pdf when a TeX engine is present).",
+    )
+    parser.add_argument("--out", type=Path, default=Path("build"), help="output folder (default: build/)")
+    parser.add_argument(
+        "--only", default=None, help=f"comma-separated studies to run (of: {', '.join(STUDIES)})"
+    )
+    parser.add_argument("--quick", action="store_true", help="shrink PSO/DP/grid sizes (well under a minute)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of every stochastic step (default 0)")
+    parser.add_argument("--no-pdf", action="store_true", help="write report.tex but do not compile it")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_debug_flag(parser)
+    return parser.parse_args(argv)
+
+
+def selected_studies(only: str | None) -> list[str]:
+    if only is None:
+        return list(STUDIES)
+    names = [n.strip() for n in only.split(",") if n.strip()]
+    unknown = [n for n in names if n not in STUDIES]
+    if unknown or not names:
+        given = ", ".join(unknown) or "(none given)"
+        raise InputError(f"--only: unknown study {given}; choose from {', '.join(STUDIES)}")
+    return [n for n in STUDIES if n in names]
+
+
+def load_study(name: str):
+    """The study module, or None if it is not built yet."""
+    try:
+        return importlib.import_module(STUDIES[name])
+    except ModuleNotFoundError as exc:
+        if exc.name == STUDIES[name]:
+            return None
+        raise
+
+
+def run_studies(ctx: StudyContext, names: list[str], log=print) -> dict[str, StudyResult]:
+    for i, name in enumerate(names, 1):
+        module = load_study(name)
+        if module is None:
+            log(f"[{i}/{len(names)}] {name}: not built yet, skipped")
+            continue
+        start = time.perf_counter()
+        log(f"[{i}/{len(names)}] {name} ...")
+        result = module.run(ctx)
+        ctx.results[name] = result
+        log(f"[{i}/{len(names)}] {name}: done in {time.perf_counter() - start:.1f} s")
+    return ctx.results
+
+
+def write_outputs(out_dir: Path, results: dict[str, StudyResult]) -> list[Path]:
+    """Write results.json and tables/*.csv; returns the files written."""
+    tables_dir = out_dir / "tables"
+    tables_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    payload = {name: jsonable(r.results) for name, r in results.items()}
+    path = out_dir / "results.json"
+    path.write_text(json.dumps(payload, indent=2, sort_keys=True, allow_nan=False) + "\n")
+    written.append(path)
+    for r in results.values():
+        for table_name, frame in r.tables.items():
+            p = tables_dir / f"{table_name}.csv"
+            frame.to_csv(p, index=False, float_format="%.10g", lineterminator="\n")
+            written.append(p)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    names = selected_studies(args.only)
+    options = StudyOptions(out_dir=args.out, quick=args.quick, seed=args.seed, progress=not args.no_progress)
+    ctx = StudyContext(options)
+    started = time.perf_counter()
+    # Build into a temporary folder and move into place at the end, so a failed run leaves no
+    # partial output behind.
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".reproduce-", dir=args.out.parent))
+    try:
+        ctx.options.out_dir = staging
+        results = run_studies(ctx, names, log=lambda s: print(s, file=sys.stderr))
+        written = write_outputs(staging, results)
+        report = _report_module()
+        if report is not None:
+            written += report.build(staging, pdf=not args.no_pdf, log=lambda s: print(s, file=sys.stderr))
+        args.out.mkdir(parents=True, exist_ok=True)
+        for item in staging.iterdir():
+            target = args.out / item.name
+            if target.is_dir():
+                shutil.rmtree(target)
+            elif target.exists():
+                target.unlink()
+            shutil.move(str(item), target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    print(f"wrote {len(written)} files to {args.out}/ in {time.perf_counter() - started:.1f} s")
+    for r in results.values():
+        for line in r.summary:
+            print(f"  {r.name}: {line}")
+    return 0
+
+
+def _report_module():
+    try:
+        return importlib.import_module("report.build")
+    except ModuleNotFoundError as exc:
+        if exc.name == "report.build":
+            return None
+        raise
+
+
+if __name__ == "__main__":
+    run_cli(main)
