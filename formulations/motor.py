@@ -133,12 +133,16 @@ def speed_polynomial(c: LossCoefficients, torque_nm):
     t_sq = t * t
     a0 = c.const_w + c.torque_sq * t_sq + c.torque_abs * np.abs(t)
     a1 = c.speed + c.torque_sq_speed * t_sq
-    return a0, a1, np.full_like(t_sq, c.speed_sq), np.full_like(t_sq, c.speed_cube)
+    return a0, a1, c.speed_sq, c.speed_cube
 
 
 def evaluate_polynomial(speed_abs, a0, a1, a2, a3):
     """``a0 + a1·s + a2·s² + a3·s³`` for ``s = |ω| ≥ 0``; works on numpy, CasADi and CVXPY
-    expressions alike (the caller takes |ω| with its own algebra)."""
+    expressions alike (the caller takes |ω| with its own algebra). numpy arrays are evaluated in
+    Horner form (same polynomial, fewer operations); symbolic ones in monomial form, which CVXPY
+    needs to recognise convexity."""
+    if isinstance(speed_abs, np.ndarray):
+        return a0 + speed_abs * (a1 + speed_abs * (a2 + speed_abs * a3))
     return a0 + a1 * speed_abs + a2 * speed_abs**2 + a3 * speed_abs**3
 
 
@@ -218,6 +222,19 @@ class ParametricMotor(MotorModel):
 
     def _loss_w(self, speed_abs, torque_nm):
         return evaluate_polynomial(speed_abs, *self.speed_polynomial(torque_nm))
+
+
+class IdealMotor(MotorModel):
+    """A lossless motor (efficiency 1) with the spec's envelope: for cross-checks of the books."""
+
+    convex = True
+
+    def __init__(self, spec: MotorSpec) -> None:
+        self.spec = spec
+        self.model_name = "ideal"
+
+    def _loss_w(self, speed_abs, torque_nm):
+        return np.zeros(np.broadcast(speed_abs, torque_nm).shape)
 
 
 class MapMotor(MotorModel):
@@ -314,13 +331,15 @@ def bilinear(x_grid: np.ndarray, y_grid: np.ndarray, values: np.ndarray, x, y):
     return (1 - fx) * ((1 - fy) * v00 + fy * v01) + fx * ((1 - fy) * v10 + fy * v11)
 
 
-MOTOR_MODELS = tuple(f"param-{d}" for d in DONORS) + tuple(f"map-{d}" for d in DONORS)
+MOTOR_MODELS = tuple(f"param-{d}" for d in DONORS) + tuple(f"map-{d}" for d in DONORS) + ("ideal",)
 
 
 def make_motor(spec: MotorSpec, model: str = DEFAULT_MOTOR_MODEL) -> MotorModel:
     """Build a motor model by name: ``param-pm100`` (default), ``param-pm25``, ``param-pm49``,
-    ``map-pm25``, ``map-pm49``, ``map-pm100``."""
+    ``map-pm25``, ``map-pm49``, ``map-pm100`` or ``ideal`` (lossless)."""
     family, _, donor = model.partition("-")
     if model not in MOTOR_MODELS:
         raise InputError(f"unknown motor model {model!r}; choose one of {', '.join(MOTOR_MODELS)}")
+    if model == "ideal":
+        return IdealMotor(spec)
     return ParametricMotor(spec, donor) if family == "param" else MapMotor(spec, donor)

@@ -1,0 +1,122 @@
+"""Powertrain kinematics: the planetary dual-motor car's three modes (eqs 1-6) and the
+single-motor baseline, from wheel demand to motor speeds and torques.
+
+MG1 drives the sun, MG2 the ring through the fixed gear i1, the carrier the final drive i0. The
+planetary is ideal (Willis), so the motors' mechanical powers add up to the carrier power; one
+transmission efficiency η_t sits on the carrier-to-wheel path (DESIGN §2). Every function
+broadcasts: designs on a leading axis, time steps on the last.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from formulations.errors import InputError
+from formulations.motor import MotorModel
+from formulations.transmission import SINGLE_FINAL_DRIVE, validate_design
+
+MODE_MG1, MODE_MG2, MODE_DUAL = 0, 1, 2
+MODE_NAMES = ("mg1", "mg2", "dual")
+
+
+def carrier_torque_nm(wheel_torque_nm, i0, efficiency):
+    """Torque the motors must put on the carrier (or final-drive input) for a wheel torque, N·m:
+    ``T_w/(i0·η_t)`` when driving, ``T_w·η_t/i0`` when braking."""
+    t_w = np.asarray(wheel_torque_nm, dtype=float)
+    return np.where(t_w >= 0.0, t_w / (i0 * efficiency), t_w * efficiency / i0)
+
+
+def wheel_torque_nm(carrier_torque, i0, efficiency):
+    """Inverse of :func:`carrier_torque_nm`: wheel torque from a delivered carrier torque, N·m."""
+    t_c = np.asarray(carrier_torque, dtype=float)
+    return np.where(t_c >= 0.0, t_c * i0 * efficiency, t_c * i0 / efficiency)
+
+
+def mg1_mode(k, omega_c, torque_c):
+    """Ring locked. Eq. (1): ω_MG1 = (1+k)·ω_c; eq. (2): T_MG1 = T_c/(1+k)."""
+    return (1.0 + k) * omega_c, torque_c / (1.0 + k)
+
+
+def mg2_mode(k, i1, omega_c, torque_c):
+    """Sun locked. Eq. (3): ω_MG2 = i1·(1+k)·ω_c/k; eq. (4): T_MG2 = k·T_c/(i1·(1+k))."""
+    ratio = i1 * (1.0 + k) / k
+    return ratio * omega_c, torque_c / ratio
+
+
+def coupling_torques(k, i1, torque_c):
+    """Eq. (6): in speed coupling T_MG1 = T_c/(1+k) and T_MG2 = k·T_c/(i1·(1+k)) together."""
+    return torque_c / (1.0 + k), k * torque_c / (i1 * (1.0 + k))
+
+
+def coupling_mg2_speed(k, i1, omega_c, omega_mg1):
+    """Eq. (5), Willis: (1+k)·ω_c = ω_MG1 + (k/i1)·ω_MG2, solved for ω_MG2."""
+    return (i1 / k) * ((1.0 + k) * omega_c - omega_mg1)
+
+
+def coupling_speed_bounds(k, i1, omega_c, torque_mg1, torque_mg2, mg1: MotorModel, mg2: MotorModel):
+    """Interval [lo, hi] of ω_MG1 allowed in speed coupling at fixed torques (eq. 26's limits).
+
+    Each motor's speed and torque limits become speed bounds at its fixed torque:
+    ``|ω| ≤ min(ω_max, P_peak/|T|)`` and ``|T| ≤ T_max``; MG2's bound maps to ω_MG1 through eq. (5).
+    Returns ``lo, hi, feasible`` (feasible = lo ≤ hi and both torques within T_max).
+    """
+    s1, s2 = mg1.spec, mg2.spec
+    t1, t2 = np.abs(torque_mg1), np.abs(torque_mg2)
+    with np.errstate(divide="ignore"):
+        w1 = np.minimum(s1.max_speed_rad_s, s1.peak_power_w / t1)
+        w2 = np.minimum(s2.max_speed_rad_s, s2.peak_power_w / t2)
+    centre = (1.0 + k) * omega_c
+    lo = np.maximum(-w1, centre - (k / i1) * w2)
+    hi = np.minimum(w1, centre + (k / i1) * w2)
+    feasible = (lo <= hi) & (t1 <= s1.max_torque_nm) & (t2 <= s2.max_torque_nm)
+    return lo, hi, feasible
+
+
+@dataclass(frozen=True)
+class DualMotorPowertrain:
+    """The planetary car: two motor models and one or more designs (k, i1, i0), shape (n_designs,)."""
+
+    mg1: MotorModel
+    mg2: MotorModel
+    k: np.ndarray
+    i1: np.ndarray
+    i0: np.ndarray
+
+    def __post_init__(self) -> None:
+        arrays = [np.atleast_1d(np.asarray(x, dtype=float)) for x in (self.k, self.i1, self.i0)]
+        arrays = np.broadcast_arrays(*arrays)
+        if arrays[0].ndim != 1:
+            raise InputError("designs must be 1-D arrays of k, i1, i0")
+        validate_design(*arrays)
+        for name, arr in zip(("k", "i1", "i0"), arrays, strict=True):
+            arr = np.array(arr)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def n_designs(self) -> int:
+        return int(self.k.size)
+
+    @classmethod
+    def from_designs(cls, mg1: MotorModel, mg2: MotorModel, designs) -> DualMotorPowertrain:
+        """From an (n, 3) array of (k, i1, i0) or a list of PlanetaryDesign."""
+        arr = np.array([[d.k, d.i1, d.i0] if hasattr(d, "k") else d for d in designs], dtype=float)
+        return cls(mg1, mg2, arr[:, 0], arr[:, 1], arr[:, 2])
+
+    def column(self, name: str) -> np.ndarray:
+        """A design parameter as a column (n_designs, 1), to broadcast against time steps."""
+        return getattr(self, name)[:, None]
+
+
+@dataclass(frozen=True)
+class SingleMotorPowertrain:
+    """The baseline: one motor through a fixed reduction (Table 1: i0 = 8.28)."""
+
+    motor: MotorModel
+    i0: float = SINGLE_FINAL_DRIVE
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.i0) and self.i0 > 0):
+            raise InputError(f"single-motor powertrain: i0 must be a positive ratio, got {self.i0!r}")

@@ -1,0 +1,319 @@
+"""Backward (quasi-static) simulation of designs on a drive cycle.
+
+From the cycle's interval kinematics (DESIGN §2) the wheels ask for a torque and a speed; the
+powertrain turns them into motor operating points, the strategy picks a mode (and in speed
+coupling the split of eq. 26), the motor loss models give electrical power, and the battery
+model integrates SOC (eqs 24-25). Arrays carry a leading design axis: one call evaluates a whole
+PSO swarm, with no Python loop over designs or time steps (the battery's SOC is a vectorised
+fixed point, see :func:`formulations.battery.simulate_pack`).
+
+Energy books (per step, exactly): battery terminal energy = positive wheel energy delivered +
+braking energy at the wheels (≤ 0) + friction braking + transmission loss + motor loss. Trace
+misses (a demand no mode can deliver) are delivered up to the limits and recorded, never hidden.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from formulations.battery import BatteryPack, PackTrace, default_pack, simulate_pack
+from formulations.cycle import DriveCycle
+from formulations.planetary import (
+    MODE_DUAL,
+    MODE_MG1,
+    MODE_MG2,
+    MODE_NAMES,
+    DualMotorPowertrain,
+    SingleMotorPowertrain,
+    carrier_torque_nm,
+    mg1_mode,
+    mg2_mode,
+)
+from formulations.units import J_PER_KWH, ms_to_kmh
+from formulations.vehicle import Vehicle, road_load_force_n
+from solvers.split import build_split_problem, coupling_torque_capacity_nm, solve_split
+from solvers.strategy import RuleBasedStrategy
+
+_CAPACITY_MARGIN = 1.0 - 1e-9  # keep a delivered torque strictly inside the sampled capacity
+
+
+@dataclass(frozen=True)
+class WheelDemand:
+    """What the cycle asks of the wheels in each interval; arrays (n_steps,)."""
+
+    dt_s: np.ndarray
+    speed_ms: np.ndarray  # v̄
+    omega_rad_s: np.ndarray  # wheel speed v̄/r
+    torque_nm: np.ndarray  # F·r
+    power_w: np.ndarray  # F·v̄
+    moving: np.ndarray
+
+
+def wheel_demand(cycle: DriveCycle, vehicle: Vehicle) -> WheelDemand:
+    """Road load of each interval (eq. 18's bracket on the interval scheme)."""
+    v = cycle.mean_speed_ms
+    force = road_load_force_n(vehicle, v, cycle.accel_ms2, cycle.grade_rad, cycle.moving)
+    r = vehicle.wheel_radius_m
+    return WheelDemand(cycle.dt_s, v, v / r, force * r, force * v, cycle.moving)
+
+
+@dataclass(frozen=True)
+class ForcedPolicy:
+    """A given control: mode (n_designs, n_steps) and, in speed coupling, ω_MG1 (rad/s).
+
+    Used to re-simulate an externally optimised policy (e.g. the DP's) with the same physics."""
+
+    mode: np.ndarray
+    omega_mg1_rad_s: np.ndarray
+
+
+@dataclass
+class SimulationResult:
+    """Per-step arrays (n_designs, n_steps) and the cycle-level summary of each design."""
+
+    cycle: DriveCycle
+    powertrain: str  # "dual" or "single"
+    dt_s: np.ndarray
+    moving: np.ndarray
+    mode: np.ndarray  # MODE_MG1/MG2/DUAL (dual powertrain) or 0 (single)
+    omega_mg1_rad_s: np.ndarray
+    torque_mg1_nm: np.ndarray
+    omega_mg2_rad_s: np.ndarray
+    torque_mg2_nm: np.ndarray
+    electrical_mg1_w: np.ndarray
+    electrical_mg2_w: np.ndarray
+    motor_loss_w: np.ndarray
+    wheel_power_demand_w: np.ndarray
+    wheel_power_delivered_w: np.ndarray  # traction delivered (≥ 0 part) and braking demand (< 0)
+    transmission_loss_w: np.ndarray
+    friction_brake_w: np.ndarray  # ≥ 0, power dissipated by the friction brakes
+    shortfall_w: np.ndarray  # ≥ 0, wheel power demanded but not delivered
+    battery_power_w: np.ndarray  # terminal, positive = discharge
+    pack: PackTrace | None
+    battery: BatteryPack | None
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def n_designs(self) -> int:
+        return int(self.mode.shape[0])
+
+    def energy_kwh(self, power_w: np.ndarray) -> np.ndarray:
+        """∫ power dt per design, kWh."""
+        return (power_w * self.dt_s).sum(axis=-1) / J_PER_KWH
+
+    def summary(self, design: int = 0) -> dict:
+        """Cycle summary of one design with the keys of ``studies.evaluate --json`` (DESIGN §7)."""
+        e = lambda arr: float(self.energy_kwh(arr[design]))  # noqa: E731
+        positive = np.maximum(self.wheel_power_delivered_w, 0.0)
+        negative = np.minimum(self.wheel_power_delivered_w, 0.0)
+        miss = self.shortfall_w[design] > 1e-9 * max(1.0, float(np.max(np.abs(self.wheel_power_demand_w))))
+        out = {
+            "cycle": self.cycle.name,
+            "distance_km": self.cycle.distance_km,
+            "duration_s": self.cycle.duration_s,
+            "wheel_positive_kwh": e(positive),
+            "wheel_negative_kwh": e(negative),
+            "terminal_energy_kwh": e(self.battery_power_w),
+            "motor_loss_kwh": e(self.motor_loss_w),
+            "transmission_loss_kwh": e(self.transmission_loss_w),
+            "friction_brake_kwh": e(self.friction_brake_w),
+            "trace_miss": {
+                "steps": int(miss.sum()),
+                "duration_s": float(self.dt_s[miss].sum()),
+                "max_shortfall_kw": float(self.shortfall_w[design].max() / 1e3) if miss.any() else 0.0,
+            },
+        }
+        if self.pack is not None:
+            soc = self.pack.soc[design]
+            out["energy_kwh"] = float((soc[0] - soc[-1]) * self.battery.nominal_energy_j / J_PER_KWH)
+            out["final_soc"] = float(soc[-1])
+            out["battery_loss_kwh"] = e(self.pack.loss_w)
+            out["battery_over_limit_steps"] = int(self.pack.over_limit[design].sum())
+        if self.powertrain == "dual":
+            moving_time = float(self.dt_s[self.moving].sum())
+            out["mode_share_pct"] = {
+                name: 100.0 * float(self.dt_s[self.moving & (self.mode[design] == m)].sum()) / moving_time
+                if moving_time > 0 else 0.0
+                for m, name in enumerate(MODE_NAMES)
+            }
+        return out
+
+    def energies_kwh(self) -> np.ndarray:
+        """The paper's energy figure (ΔSOC × nominal pack energy) of every design, kWh (n_designs,);
+        the terminal energy when no battery was simulated."""
+        if self.pack is None:
+            return self.energy_kwh(self.battery_power_w)
+        return (self.pack.soc[:, 0] - self.pack.soc[:, -1]) * self.battery.nominal_energy_j / J_PER_KWH
+
+
+def simulate_dual(
+    cycle: DriveCycle,
+    vehicle: Vehicle,
+    powertrain: DualMotorPowertrain,
+    strategy: RuleBasedStrategy | None = None,
+    battery: BatteryPack | None | bool = True,
+    soc_init: float = 0.9,
+    policy: ForcedPolicy | None = None,
+    demand: WheelDemand | None = None,
+) -> SimulationResult:
+    """Simulate every design of ``powertrain`` on ``cycle`` (rule-based strategy by default).
+
+    ``battery=True`` uses the paper's pack, ``False``/``None`` skips the battery (terminal power
+    only), or pass a :class:`BatteryPack`. ``policy`` replaces the strategy's mode and split
+    choice by a given one.
+    """
+    strategy = strategy or RuleBasedStrategy()
+    demand = demand or wheel_demand(cycle, vehicle)
+    eta = vehicle.transmission_efficiency
+    mg1, mg2 = powertrain.mg1, powertrain.mg2
+    k, i1, i0 = powertrain.column("k"), powertrain.column("i1"), powertrain.column("i0")
+    shape = (powertrain.n_designs, demand.dt_s.size)
+
+    omega_c = demand.omega_rad_s[None, :] * i0
+    torque_c = carrier_torque_nm(demand.torque_nm[None, :], i0, eta)
+    driving = torque_c > 0.0
+
+    # single modes: operating points and carrier-torque capacity (eqs 1-4)
+    w1_single, _ = mg1_mode(k, omega_c, torque_c)
+    w2_single, _ = mg2_mode(k, i1, omega_c, torque_c)
+    cap = np.zeros((3,) + shape)
+    cap[MODE_MG1] = (1.0 + k) * mg1.max_torque_nm(w1_single)
+    cap[MODE_MG2] = i1 * (1.0 + k) / k * mg2.max_torque_nm(w2_single)
+    speed_ok = np.zeros((3,) + shape, dtype=bool)
+    speed_ok[MODE_MG1] = np.abs(w1_single) <= mg1.spec.max_speed_rad_s
+    speed_ok[MODE_MG2] = np.abs(w2_single) <= mg2.spec.max_speed_rad_s
+
+    preferred = np.broadcast_to(strategy.preferred_modes(ms_to_kmh(demand.speed_ms))[None, :], shape)
+    # speed coupling's capacity, only where it can be chosen: preferred, or a single mode fails
+    single_fails = driving & ~(
+        (speed_ok[MODE_MG1] & (cap[MODE_MG1] >= torque_c)) | (speed_ok[MODE_MG2] & (cap[MODE_MG2] >= torque_c))
+    )
+    need_dual = (preferred == MODE_DUAL) | single_fails
+    if policy is not None:
+        need_dual = need_dual | (policy.mode == MODE_DUAL)
+    kk, ii1 = np.broadcast_to(k, shape), np.broadcast_to(i1, shape)
+    cap[MODE_DUAL][need_dual] = coupling_torque_capacity_nm(
+        mg1, mg2, kk[need_dual], ii1[need_dual], omega_c[need_dual], strategy.split_points
+    )
+    speed_ok[MODE_DUAL] = cap[MODE_DUAL] > 0.0
+    feasible = speed_ok & np.where(driving[None], cap >= torque_c[None], True)
+
+    if policy is None:
+        rank = strategy.fallback_rank()[preferred]  # (n_d, n_s, 3)
+        score = np.where(np.moveaxis(feasible, 0, -1), rank, 99)
+        mode = np.argmin(score, axis=-1)
+        none_ok = ~feasible.any(axis=0)
+        mode = np.where(none_ok & driving, np.argmax(cap, axis=0), np.where(none_ok, preferred, mode))
+    else:
+        mode = np.asarray(policy.mode, dtype=int)
+
+    cap_chosen = np.take_along_axis(cap, mode[None], axis=0)[0] * _CAPACITY_MARGIN
+    delivered_c = np.where(driving, np.minimum(torque_c, cap_chosen), 0.0)
+    if strategy.regen:
+        delivered_c = np.where(torque_c < 0.0, np.maximum(torque_c, -cap_chosen), delivered_c)
+
+    w1 = np.zeros(shape)
+    t1 = np.zeros(shape)
+    w2 = np.zeros(shape)
+    t2 = np.zeros(shape)
+    in1, in2, ind = mode == MODE_MG1, mode == MODE_MG2, mode == MODE_DUAL
+    w1[in1], t1[in1] = (a[in1] for a in np.broadcast_arrays(*mg1_mode(k, omega_c, delivered_c)))
+    w2[in2], t2[in2] = (a[in2] for a in np.broadcast_arrays(*mg2_mode(k, i1, omega_c, delivered_c)))
+    if ind.any():
+        problem = build_split_problem(mg1, mg2, kk[ind], ii1[ind], omega_c[ind], delivered_c[ind])
+        if policy is None:
+            solution = solve_split(problem, strategy.split, **_split_options(strategy))
+            w1_dual = solution.omega_mg1
+            idle = problem.torque_mg1 == 0.0  # no torque: the split is free; park the sun if possible
+            w1_dual = np.where(idle, np.clip(0.0, problem.lo, problem.hi), w1_dual)
+        else:
+            w1_dual = np.asarray(policy.omega_mg1_rad_s, dtype=float)[ind]
+        w1[ind], t1[ind] = w1_dual, problem.torque_mg1
+        w2[ind], t2[ind] = problem.mg2_speed(w1_dual), problem.torque_mg2
+
+    p1 = mg1.electrical_power_w(w1, t1)
+    p2 = mg2.electrical_power_w(w2, t2)
+    # regenerate only where it returns energy; otherwise leave the braking to the friction brakes
+    no_gain = (delivered_c < 0.0) & (p1 + p2 >= 0.0)
+    if no_gain.any():
+        delivered_c = np.where(no_gain, 0.0, delivered_c)
+        t1, t2 = np.where(no_gain, 0.0, t1), np.where(no_gain, 0.0, t2)
+        p1, p2 = np.where(no_gain, 0.0, p1), np.where(no_gain, 0.0, p2)
+    motor_loss = (p1 - t1 * w1) + (p2 - t2 * w2)
+
+    result = _account(cycle, demand, "dual", delivered_c, omega_c, eta, p1, p2, motor_loss, battery, soc_init)
+    result.mode = mode
+    result.omega_mg1_rad_s, result.torque_mg1_nm = w1, t1
+    result.omega_mg2_rad_s, result.torque_mg2_nm = w2, t2
+    result.extras["preferred_mode"] = preferred
+    return result
+
+
+def simulate_single(
+    cycle: DriveCycle,
+    vehicle: Vehicle,
+    powertrain: SingleMotorPowertrain,
+    regen: bool = True,
+    battery: BatteryPack | None | bool = True,
+    soc_init: float = 0.9,
+    demand: WheelDemand | None = None,
+) -> SimulationResult:
+    """Simulate the single-motor baseline (one design) on ``cycle``."""
+    demand = demand or wheel_demand(cycle, vehicle)
+    eta = vehicle.transmission_efficiency
+    motor, i0 = powertrain.motor, powertrain.i0
+    omega = (demand.omega_rad_s * i0)[None, :]
+    torque = carrier_torque_nm(demand.torque_nm, i0, eta)[None, :]
+    cap = motor.max_torque_nm(omega) * _CAPACITY_MARGIN
+    delivered = np.where(torque > 0.0, np.minimum(torque, cap), 0.0)
+    if regen:
+        delivered = np.where(torque < 0.0, np.maximum(torque, -cap), delivered)
+    p = motor.electrical_power_w(omega, delivered)
+    no_gain = (delivered < 0.0) & (p >= 0.0)
+    delivered = np.where(no_gain, 0.0, delivered)
+    p = np.where(no_gain, 0.0, p)
+    loss = p - delivered * omega
+    zeros = np.zeros_like(p)
+    result = _account(cycle, demand, "single", delivered, omega, eta, p, zeros, loss, battery, soc_init)
+    result.mode = np.zeros(p.shape, dtype=int)
+    result.omega_mg1_rad_s, result.torque_mg1_nm = np.broadcast_to(omega, p.shape).copy(), delivered
+    result.omega_mg2_rad_s, result.torque_mg2_nm = zeros, zeros
+    return result
+
+
+def _split_options(strategy: RuleBasedStrategy) -> dict:
+    return {"n_points": strategy.split_points} if strategy.split == "grid" else {}
+
+
+def _account(
+    cycle, demand: WheelDemand, kind: str, delivered_c, omega_c, eta, p1, p2, motor_loss, battery, soc_init
+) -> SimulationResult:
+    """Energy books of a simulated cycle from the delivered carrier torque and motor powers."""
+    carrier_power = delivered_c * omega_c
+    driving = delivered_c > 0.0
+    # carrier -> wheel: ×η_t when driving, ÷η_t when braking (the motors see less braking power)
+    wheel_from_motors = np.where(driving, carrier_power * eta, carrier_power / eta)
+    transmission_loss = np.where(driving, carrier_power * (1.0 - eta), carrier_power * (1.0 / eta - 1.0) * -1.0)
+    demand_w = np.broadcast_to(demand.power_w[None, :], carrier_power.shape)
+    braking = demand_w < 0.0
+    friction = np.where(braking, wheel_from_motors - demand_w, 0.0)
+    shortfall = np.where(braking, 0.0, np.maximum(demand_w - wheel_from_motors, 0.0))
+    delivered_w = np.where(braking, demand_w, wheel_from_motors)
+    battery_power = p1 + p2
+    pack = None
+    if battery is True:
+        battery = default_pack()
+    if battery:
+        pack = simulate_pack(battery, battery_power, demand.dt_s, soc_init)
+    else:
+        battery = None
+    empty = np.zeros(0)
+    return SimulationResult(
+        cycle=cycle, powertrain=kind, dt_s=demand.dt_s, moving=demand.moving, mode=empty,
+        omega_mg1_rad_s=empty, torque_mg1_nm=empty, omega_mg2_rad_s=empty, torque_mg2_nm=empty,
+        electrical_mg1_w=p1, electrical_mg2_w=p2, motor_loss_w=motor_loss, wheel_power_demand_w=demand_w,
+        wheel_power_delivered_w=delivered_w, transmission_loss_w=transmission_loss, friction_brake_w=friction,
+        shortfall_w=shortfall, battery_power_w=battery_power, pack=pack, battery=battery,
+    )

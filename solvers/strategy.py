@@ -1,0 +1,80 @@
+"""Rule-based mode shift (the study's Fig. 4, from its text) and the choice of split solver.
+
+Rules: MG1 alone below 30 km/h, MG2 alone below 75 km/h, speed coupling above — each only while
+the mode can deliver the demand; otherwise the next feasible mode of a fixed fallback order. A
+hysteresis band of ``hysteresis_kmh`` around each threshold avoids chattering (a threshold is
+crossed upwards at thr + h/2 and downwards at thr − h/2). The thresholds, the band, regeneration
+and the split solver are parameters. Strategies are plain objects; the simulator asks them for
+the preferred mode of each interval and applies feasibility and fallback itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from formulations.errors import InputError
+from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2
+from solvers.split import SPLIT_METHODS
+
+# For each preferred mode, the order in which modes are tried (first feasible wins).
+FALLBACK_ORDER = {
+    MODE_MG1: (MODE_MG1, MODE_MG2, MODE_DUAL),
+    MODE_MG2: (MODE_MG2, MODE_DUAL, MODE_MG1),
+    MODE_DUAL: (MODE_DUAL, MODE_MG2, MODE_MG1),
+}
+
+
+@dataclass(frozen=True)
+class RuleBasedStrategy:
+    """The rule-based mode shift plus the optimal split of eq. (26) in speed coupling."""
+
+    mg1_max_speed_kmh: float = 30.0
+    mg2_max_speed_kmh: float = 75.0
+    hysteresis_kmh: float = 2.0
+    regen: bool = True
+    split: str = "grid"
+    split_points: int = 61
+
+    def __post_init__(self) -> None:
+        if not 0 < self.mg1_max_speed_kmh < self.mg2_max_speed_kmh:
+            raise InputError("strategy: need 0 < mg1_max_speed_kmh < mg2_max_speed_kmh")
+        if not 0 <= self.hysteresis_kmh < self.mg2_max_speed_kmh - self.mg1_max_speed_kmh:
+            raise InputError("strategy: hysteresis_kmh must be ≥ 0 and smaller than the gap between thresholds")
+        if self.split not in SPLIT_METHODS:
+            raise InputError(f"strategy: split must be one of {', '.join(SPLIT_METHODS)}, got {self.split!r}")
+        if self.split_points < 2:
+            raise InputError("strategy: split_points must be ≥ 2")
+
+    def preferred_modes(self, speed_kmh: np.ndarray) -> np.ndarray:
+        """Preferred mode of each interval from its mean speed (km/h), with hysteresis; (n_steps,)."""
+        above_mg1 = _hysteresis_above(speed_kmh, self.mg1_max_speed_kmh, self.hysteresis_kmh)
+        above_mg2 = _hysteresis_above(speed_kmh, self.mg2_max_speed_kmh, self.hysteresis_kmh)
+        return np.where(above_mg2, MODE_DUAL, np.where(above_mg1, MODE_MG2, MODE_MG1))
+
+    def fallback_rank(self) -> np.ndarray:
+        """rank[preferred, mode] = position of ``mode`` in the fallback order of ``preferred``."""
+        rank = np.empty((3, 3), dtype=int)
+        for preferred, order in FALLBACK_ORDER.items():
+            rank[preferred, list(order)] = np.arange(3)
+        return rank
+
+
+def _hysteresis_above(speed_kmh: np.ndarray, threshold: float, band: float) -> np.ndarray:
+    """True where the speed is "above" ``threshold`` under a hysteresis band (vectorised latch).
+
+    Above once v ≥ thr + band/2, below once v < thr − band/2, unchanged in between; the first
+    interval starts from v ≥ thr.
+    """
+    v = np.asarray(speed_kmh, dtype=float)
+    if v.size == 0:
+        return np.zeros(0, dtype=bool)
+    up = v >= threshold + band / 2.0
+    down = v < threshold - band / 2.0
+    decided = up | down
+    decided[0] = True
+    state = np.where(decided, up, False)
+    state[0] = v[0] >= threshold
+    last = np.maximum.accumulate(np.where(decided, np.arange(v.size), 0))
+    return state[last]
