@@ -132,7 +132,8 @@ def simulate_pack(
         disc = u * u - 4.0 * r * p
         over = disc < 0.0
         # I = 2P / (U + sqrt(U² − 4RP)): the root that tends to P/U for small R (stable near P = 0)
-        current = np.where(over, u / (2.0 * r), 2.0 * p / (u + np.sqrt(np.maximum(disc, 0.0))))
+        with np.errstate(divide="ignore"):  # r = 0 (an ideal cell) is never "over"
+            current = np.where(over, u / (2.0 * r), 2.0 * p / (u + np.sqrt(np.maximum(disc, 0.0))))
         soc = soc_init - np.concatenate(
             [np.zeros((p.shape[0], 1)), np.cumsum(current * dt, axis=1) / charge_as], axis=1
         )

@@ -298,7 +298,7 @@ def _account(
     transmission_loss = np.where(driving, carrier_power * (1.0 - eta), carrier_power * (1.0 / eta - 1.0) * -1.0)
     demand_w = np.broadcast_to(demand.power_w[None, :], carrier_power.shape)
     braking = demand_w < 0.0
-    friction = np.where(braking, wheel_from_motors - demand_w, 0.0)
+    friction = np.where(braking, np.maximum(wheel_from_motors - demand_w, 0.0), 0.0)  # ≥ 0 (round-off)
     shortfall = np.where(braking, 0.0, np.maximum(demand_w - wheel_from_motors, 0.0))
     delivered_w = np.where(braking, demand_w, wheel_from_motors)
     battery_power = p1 + p2

@@ -35,12 +35,14 @@ class StudyOptions:
 @dataclass
 class StudyResult:
     """A study's output: ``results`` goes to results.json under ``name``; each table to
-    ``tables/<table name>.csv``; ``summary`` lines to the final console summary."""
+    ``tables/<table name>.csv``; ``summary`` lines to the final console summary; ``also`` holds
+    further top-level results.json keys (e.g. ``energy_sensitivity``)."""
 
     name: str
     results: dict[str, Any]
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
     summary: list[str] = field(default_factory=list)
+    also: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass

@@ -91,6 +91,8 @@ def write_outputs(out_dir: Path, results: dict[str, StudyResult]) -> list[Path]:
     tables_dir.mkdir(parents=True, exist_ok=True)
     written = []
     payload = {name: jsonable(r.results) for name, r in results.items()}
+    for r in results.values():
+        payload.update({key: jsonable(value) for key, value in r.also.items()})
     path = out_dir / "results.json"
     path.write_text(json.dumps(payload, indent=2, sort_keys=True, allow_nan=False) + "\n")
     written.append(path)

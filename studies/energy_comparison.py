@@ -1,0 +1,198 @@
+"""Single-motor vs dual-motor energy (Table 7), the data of Figs 3 and 6-9, and the sensitivity
+of the savings to the motor model and to regeneration.
+
+The dual-motor car is the paper's final design (Table 6: k = 2.4, i1 = 1.8, i0 = 4.1, MG1 15/30 kW,
+MG2 30/60 kW); the baseline is Table 1's 40/80 kW motor through i0 = 8.28. Energy is the paper's
+figure, ΔSOC × nominal pack energy (360 V × 145 Ah), from SOC 0.9; the battery terminal energy is
+reported beside it. The Zibo column of Table 7 (urban and suburban together) is simulated as the
+urban stand-in followed by the suburban one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from formulations.cycle import DriveCycle, load_cycle
+from formulations.data_paths import paper_values
+from formulations.errors import InputError
+from formulations.motor import BASELINE_SPEC, DEFAULT_MOTOR_MODEL, MG1_SPEC, MG2_SPEC, MOTOR_MODELS, make_motor
+from formulations.planetary import MODE_NAMES, DualMotorPowertrain, SingleMotorPowertrain
+from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PlanetaryDesign
+from formulations.units import rad_s_to_rpm, rpm_to_rad_s
+from formulations.vehicle import Vehicle
+from solvers.simulate import SimulationResult, simulate_dual, simulate_single
+from solvers.strategy import RuleBasedStrategy
+from studies.common import StudyContext, StudyResult, pct_diff
+
+SOC_INIT = 0.9
+TABLE7_CYCLES = ("NEDC", "UDDS", "WLTC", "WLTC_3b")
+REAL_ROAD = ("Zibo_urban", "Zibo_suburban", "Munich_suburban")
+SENSITIVITY_CYCLES = ("NEDC", "UDDS", "WLTC", "Zibo")
+
+
+def study_cycles() -> dict[str, DriveCycle]:
+    """Table 7's cycles plus the real-road stand-ins that are available (and their Zibo union)."""
+    cycles = {name: load_cycle(name) for name in TABLE7_CYCLES}
+    for name in REAL_ROAD:
+        try:
+            cycles[name] = load_cycle(name)
+        except (InputError, ImportError):
+            continue
+    if "Zibo_urban" in cycles and "Zibo_suburban" in cycles:
+        cycles["Zibo"] = cycles["Zibo_urban"].followed_by(cycles["Zibo_suburban"], "Zibo")
+    return cycles
+
+
+def powertrains(model: str = DEFAULT_MOTOR_MODEL, design: PlanetaryDesign = PAPER_OPTIMIZED_DESIGN):
+    single = SingleMotorPowertrain(make_motor(BASELINE_SPEC, model))
+    dual = DualMotorPowertrain(make_motor(MG1_SPEC, model), make_motor(MG2_SPEC, model), design.k, design.i1, design.i0)
+    return single, dual
+
+
+def compare(cycle: DriveCycle, vehicle: Vehicle, model: str = DEFAULT_MOTOR_MODEL, regen: bool = True):
+    """Simulate both cars on ``cycle``; returns (single result, dual result)."""
+    single, dual = powertrains(model)
+    rs = simulate_single(cycle, vehicle, single, regen=regen, soc_init=SOC_INIT)
+    rd = simulate_dual(cycle, vehicle, dual, RuleBasedStrategy(regen=regen), soc_init=SOC_INIT)
+    return rs, rd
+
+
+def saving_pct(single_kwh: float, dual_kwh: float) -> float:
+    """Energy saved by the dual-motor car, % of the single-motor energy (Table 7's "cost reduction")."""
+    return 100.0 * (single_kwh - dual_kwh) / single_kwh
+
+
+def run(ctx: StudyContext) -> StudyResult:
+    vehicle = Vehicle()
+    paper = paper_values()
+    cycles = study_cycles()
+    results: dict = {}
+    rows = []
+    sims: dict[str, tuple[SimulationResult, SimulationResult]] = {}
+    for name, cycle in cycles.items():
+        rs, rd = compare(cycle, vehicle)
+        sims[name] = (rs, rd)
+        s, d = rs.summary(), rd.summary()
+        entry = {
+            "single_kwh": s["energy_kwh"], "dual_kwh": d["energy_kwh"],
+            "saving_pct": saving_pct(s["energy_kwh"], d["energy_kwh"]),
+            "single_final_soc": s["final_soc"], "dual_final_soc": d["final_soc"],
+            "single_terminal_kwh": s["terminal_energy_kwh"], "dual_terminal_kwh": d["terminal_energy_kwh"],
+            "terminal_saving_pct": saving_pct(s["terminal_energy_kwh"], d["terminal_energy_kwh"]),
+            "distance_km": cycle.distance_km,
+            "dual_mode_share_pct": d["mode_share_pct"],
+            "trace_miss_steps": {"single": s["trace_miss"]["steps"], "dual": d["trace_miss"]["steps"]},
+        }
+        ref = paper["table7"].get("WLTC" if name == "WLTC_3b" else name)
+        if ref is not None:
+            entry["paper"] = dict(ref)
+        results[name] = entry
+        rows.append({
+            "cycle": name,
+            "single_final_soc": entry["single_final_soc"],
+            "single_final_soc_paper": ref["single_final_soc"] if ref else np.nan,
+            "single_kwh": entry["single_kwh"], "single_kwh_paper": ref["single_kwh"] if ref else np.nan,
+            "dual_final_soc": entry["dual_final_soc"],
+            "dual_final_soc_paper": ref["dual_final_soc"] if ref else np.nan,
+            "dual_kwh": entry["dual_kwh"], "dual_kwh_paper": ref["dual_kwh"] if ref else np.nan,
+            "saving_pct": entry["saving_pct"], "saving_pct_paper": ref["saving_pct"] if ref else np.nan,
+            "single_kwh_deviation_pct": pct_diff(entry["single_kwh"], ref["single_kwh"]) if ref else np.nan,
+            "dual_kwh_deviation_pct": pct_diff(entry["dual_kwh"], ref["dual_kwh"]) if ref else np.nan,
+            "note": _note(name),
+        })
+    tables = {"table7_energy": pd.DataFrame(rows)}
+
+    sensitivity = sensitivity_table(vehicle, {n: cycles[n] for n in SENSITIVITY_CYCLES if n in cycles})
+    tables["energy_sensitivity"] = sensitivity
+    tables.update(figure_tables(vehicle, sims["UDDS"]))
+    tables["fig9_soc_5udds"], fig9 = fig9_table(vehicle, cycles["UDDS"])
+    results_also = {
+        "energy_sensitivity": sensitivity.to_dict(orient="records"),
+        "fig9": fig9,
+    }
+    summary = [
+        f"{name}: dual {e['dual_kwh']:.3f} vs single {e['single_kwh']:.3f} kWh, saving {e['saving_pct']:.1f} %"
+        + (f" (paper {e['paper']['saving_pct']:.1f} %)" if "paper" in e else "")
+        for name, e in results.items() if name in TABLE7_CYCLES + ("Zibo",)
+    ]
+    return StudyResult("energy_comparison", results, tables, summary, also=results_also)
+
+
+def _note(name: str) -> str:
+    return {
+        "WLTC": "carculator WLTC class-3 variant (reproduces the paper's Table 3)",
+        "WLTC_3b": "regulation WLTC class 3b; compared with the paper's WLTC column",
+        "Zibo": "stand-in: Rabat Twizy urban (T2 excerpt) followed by suburban (T1); Zibo traces are not public",
+        "Zibo_urban": "stand-in: Rabat Twizy T2 urban excerpt",
+        "Zibo_suburban": "stand-in: Rabat Twizy T1",
+        "Munich_suburban": "extra real-road trace (BMW GPS, Munich, partly motorway)",
+    }.get(name, "")
+
+
+def sensitivity_table(vehicle: Vehicle, cycles: dict[str, DriveCycle]) -> pd.DataFrame:
+    """Saving of the dual-motor car under every motor model, with regeneration on and off."""
+    rows = []
+    for model in (m for m in MOTOR_MODELS if m != "ideal"):
+        for regen in (True, False):
+            for name, cycle in cycles.items():
+                rs, rd = compare(cycle, vehicle, model, regen)
+                s, d = rs.energies_kwh()[0], rd.energies_kwh()[0]
+                rows.append({"motor_model": model, "regen": regen, "cycle": name, "single_kwh": s,
+                             "dual_kwh": d, "saving_pct": saving_pct(s, d)})
+    return pd.DataFrame(rows)
+
+
+def figure_tables(vehicle: Vehicle, udds: tuple[SimulationResult, SimulationResult]) -> dict[str, pd.DataFrame]:
+    """Fig 3 (efficiency maps and envelopes), Fig 6 (UDDS timeline), Figs 7-8 (operating points)."""
+    single, dual = powertrains()
+    motors = {"MG1": dual.mg1, "MG2": dual.mg2, "baseline": single.motor}
+    maps, envelopes = [], []
+    for label, motor in motors.items():
+        spec = motor.spec
+        speed_rpm = np.linspace(0.0, spec.max_speed_rpm, 61)[1:]
+        torque = np.linspace(-spec.max_torque_nm, spec.max_torque_nm, 41)
+        w, t = np.meshgrid(rpm_to_rad_s(speed_rpm), torque, indexing="ij")
+        eff = np.where((np.abs(t) <= motor.max_torque_nm(w)) & (t != 0), motor.efficiency(w, t), np.nan)
+        maps.append(pd.DataFrame({"motor": label, "speed_rpm": rad_s_to_rpm(w).ravel(), "torque_nm": t.ravel(),
+                                  "efficiency": eff.ravel()}))
+        env_rpm = np.linspace(0.0, spec.max_speed_rpm, 121)
+        envelopes.append(pd.DataFrame({"motor": label, "speed_rpm": env_rpm,
+                                       "max_torque_nm": motor.max_torque_nm(rpm_to_rad_s(env_rpm))}))
+    rs, rd = udds
+    cycle = rd.cycle
+    fig6 = pd.DataFrame({
+        "time_s": cycle.time_s[:-1], "speed_kmh": cycle.speed_kmh[:-1],
+        "mode": np.where(rd.moving, np.array(MODE_NAMES)[rd.mode[0]], "stop"),
+        "omega_mg1_rpm": rad_s_to_rpm(rd.omega_mg1_rad_s[0]), "torque_mg1_nm": rd.torque_mg1_nm[0],
+        "omega_mg2_rpm": rad_s_to_rpm(rd.omega_mg2_rad_s[0]), "torque_mg2_nm": rd.torque_mg2_nm[0],
+    })
+    points = []
+    for powertrain, motor, w, t in (
+        ("single", "baseline", rs.omega_mg1_rad_s[0], rs.torque_mg1_nm[0]),
+        ("dual", "MG1", rd.omega_mg1_rad_s[0], rd.torque_mg1_nm[0]),
+        ("dual", "MG2", rd.omega_mg2_rad_s[0], rd.torque_mg2_nm[0]),
+    ):
+        on = t != 0
+        points.append(pd.DataFrame({"powertrain": powertrain, "motor": motor, "time_s": cycle.time_s[:-1][on],
+                                    "speed_rpm": rad_s_to_rpm(w[on]), "torque_nm": t[on]}))
+    return {
+        "fig3_efficiency_maps": pd.concat(maps, ignore_index=True),
+        "fig3_envelopes": pd.concat(envelopes, ignore_index=True),
+        "fig6_udds": fig6,
+        "fig7_8_operating_points": pd.concat(points, ignore_index=True),
+    }
+
+
+def fig9_table(vehicle: Vehicle, udds: DriveCycle) -> tuple[pd.DataFrame, dict]:
+    """SOC over 5 × UDDS from 0.9 (Fig. 9), with the paper's final SOCs."""
+    five = udds.repeated(5)
+    rs, rd = compare(five, vehicle)
+    table = pd.DataFrame({"time_s": five.time_s, "soc_single": rs.pack.soc[0], "soc_dual": rd.pack.soc[0]})
+    ref = paper_values()["fig9"]
+    s_kwh, d_kwh = rs.energies_kwh()[0], rd.energies_kwh()[0]
+    return table, {
+        "single_final_soc": float(rs.pack.soc[0, -1]), "dual_final_soc": float(rd.pack.soc[0, -1]),
+        "single_final_soc_paper": ref["single_final_soc"], "dual_final_soc_paper": ref["dual_final_soc"],
+        "saving_pct": saving_pct(s_kwh, d_kwh),
+    }

@@ -1,0 +1,159 @@
+"""Backward simulation: energy books, kinematics (eqs 1-6), envelopes, road-load cross-check."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from formulations.battery import BatteryPack, CellData, default_pack, simulate_pack
+from formulations.cycle import SHIPPED_CYCLES, DriveCycle, load_cycle
+from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, make_motor
+from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain, SingleMotorPowertrain
+from formulations.units import J_PER_KWH
+from formulations.vehicle import Vehicle
+from solvers.simulate import simulate_dual, simulate_single, wheel_demand
+from solvers.strategy import RuleBasedStrategy
+
+VEHICLE = Vehicle()
+DESIGNS = np.array([[2.4, 1.8, 4.1], [2.6, 1.9, 3.7], [1.6, 1.3, 4.5]])
+
+
+def _dual(model="param-pm100", designs=DESIGNS):
+    return DualMotorPowertrain(make_motor(MG1_SPEC, model), make_motor(MG2_SPEC, model), *designs.T)
+
+
+def _books_gap(summary):
+    books = (
+        summary["wheel_positive_kwh"] + summary["wheel_negative_kwh"] + summary["friction_brake_kwh"]
+        + summary["transmission_loss_kwh"] + summary["motor_loss_kwh"]
+    )
+    return abs(summary["terminal_energy_kwh"] - books) / max(abs(summary["terminal_energy_kwh"]), 1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED_CYCLES))
+@pytest.mark.parametrize("model", ["param-pm100", "map-pm49"])
+def test_energy_books_close_on_every_shipped_cycle(name, model):
+    cycle = load_cycle(name)
+    dual = simulate_dual(cycle, VEHICLE, _dual(model))
+    single = simulate_single(cycle, VEHICLE, SingleMotorPowertrain(make_motor(BASELINE_SPEC, model)))
+    for result in (dual, single):
+        for d in range(result.n_designs):
+            s = result.summary(d)
+            # battery = wheel + motor + transmission + battery losses + friction braking (DESIGN §7)
+            assert _books_gap(s) < 1e-9
+            chemical = float((result.pack.ocv_v[d] * result.pack.current_a[d] * result.dt_s).sum() / J_PER_KWH)
+            assert chemical == pytest.approx(s["terminal_energy_kwh"] + s["battery_loss_kwh"], rel=1e-9)
+            assert s["wheel_negative_kwh"] <= 0.0
+            assert min(s["motor_loss_kwh"], s["transmission_loss_kwh"], s["friction_brake_kwh"]) >= 0.0
+
+
+def test_real_road_stand_ins_close_the_books():
+    pytest.importorskip("formulations.real_road")
+    for name in ("Zibo_urban", "Zibo_suburban"):
+        result = simulate_dual(load_cycle(name), VEHICLE, _dual())
+        assert all(_books_gap(result.summary(d)) < 1e-9 for d in range(result.n_designs))
+
+
+def _ideal_pack() -> BatteryPack:
+    soc = np.array([0.0, 1.0])
+    cell = CellData("ideal", soc, np.array([3.7, 3.7]), np.zeros(2), np.zeros(2), 94.0, "lossless test cell")
+    return BatteryPack(cell)
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED_CYCLES))
+def test_ideal_components_give_wheel_energy_over_eta(name):
+    """Efficiency 1 in motors and battery, no regen: battery energy = positive wheel energy / η_t."""
+    cycle = load_cycle(name)
+    demand = wheel_demand(cycle, VEHICLE)
+    strategy = RuleBasedStrategy(regen=False)
+    dual = simulate_dual(cycle, VEHICLE, _dual("ideal"), strategy, battery=_ideal_pack())
+    single = simulate_single(cycle, VEHICLE, SingleMotorPowertrain(make_motor(BASELINE_SPEC, "ideal")),
+                             regen=False, battery=_ideal_pack())
+    positive_demand_kwh = float((np.maximum(demand.power_w, 0.0) * demand.dt_s).sum() / J_PER_KWH)
+    for result in (dual, single):
+        for d in range(result.n_designs):
+            s = result.summary(d)
+            expected = s["wheel_positive_kwh"] / VEHICLE.transmission_efficiency
+            assert s["terminal_energy_kwh"] == pytest.approx(expected, rel=1e-6)
+            assert s["battery_loss_kwh"] == pytest.approx(0.0, abs=1e-12)
+            if s["trace_miss"]["steps"] == 0:  # then the delivered energy is the cycle's own
+                assert s["wheel_positive_kwh"] == pytest.approx(positive_demand_kwh, rel=1e-9)
+
+
+def test_trace_misses_are_recorded_not_hidden():
+    """Artemis motorway 150 km/h is above the paper designs' top speeds (136 and 144 km/h)."""
+    result = simulate_dual(load_cycle("ARTEMIS_MOTORWAY150"), VEHICLE, _dual(designs=DESIGNS[:2]))
+    for d in range(result.n_designs):
+        miss = result.summary(d)["trace_miss"]
+        assert miss["steps"] > 0 and miss["max_shortfall_kw"] > 1.0
+
+
+@st.composite
+def random_cycle(draw):
+    n = draw(st.integers(20, 120))
+    accel = draw(st.lists(st.floats(-3.0, 3.0), min_size=n, max_size=n))
+    v = np.clip(np.cumsum(np.asarray(accel) * 3.6), 0.0, 140.0)
+    v[0] = 0.0
+    return DriveCycle("random", np.arange(n + 1, dtype=float), np.concatenate([[0.0], v]))
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    cycle=random_cycle(),
+    k=st.floats(1.5, 4.0), i1=st.floats(1.0, 3.0), i0=st.floats(3.0, 5.5),
+    model=st.sampled_from(["param-pm100", "map-pm25"]),
+)
+def test_kinematics_and_envelopes(cycle, k, i1, i0, model):
+    pt = _dual(model, np.array([[k, i1, i0]]))
+    result = simulate_dual(cycle, VEHICLE, pt, battery=False)
+    omega_c = wheel_demand(cycle, VEHICLE).omega_rad_s * i0
+    mode = result.mode[0]
+    w1, w2 = result.omega_mg1_rad_s[0], result.omega_mg2_rad_s[0]
+    t1, t2 = result.torque_mg1_nm[0], result.torque_mg2_nm[0]
+    dual = mode == MODE_DUAL
+    # eq. (5) Willis and eq. (6) torque ratio in speed coupling
+    np.testing.assert_allclose((1 + k) * omega_c[dual], w1[dual] + (k / i1) * w2[dual], rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(t2[dual] * i1, t1[dual] * k, rtol=1e-12, atol=1e-9)
+    # eqs (1)-(4): single modes
+    m1, m2 = mode == MODE_MG1, mode == MODE_MG2
+    np.testing.assert_allclose(w1[m1], (1 + k) * omega_c[m1], rtol=1e-12)
+    np.testing.assert_allclose(w2[m2], i1 * (1 + k) / k * omega_c[m2], rtol=1e-12)
+    assert np.all(t2[m1] == 0) and np.all(t1[m2] == 0)
+    # no motor beyond its envelope or its maximum speed
+    for motor, w, t in ((pt.mg1, w1, t1), (pt.mg2, w2, t2)):
+        assert np.all(np.abs(t) <= motor.max_torque_nm(w) * (1 + 1e-9) + 1e-9)
+        assert np.all(np.abs(w[t != 0]) <= motor.spec.max_speed_rad_s * (1 + 1e-12))
+
+
+def test_vectorised_designs_equal_one_by_one():
+    cycle = load_cycle("UDDS")
+    together = simulate_dual(cycle, VEHICLE, _dual()).energies_kwh()
+    alone = [simulate_dual(cycle, VEHICLE, _dual(designs=DESIGNS[i : i + 1])).energies_kwh()[0] for i in range(3)]
+    np.testing.assert_allclose(together, alone, rtol=1e-12)
+
+
+def test_mode_rules_follow_speed_thresholds():
+    """On UDDS the paper's design drives MG1 below 30 km/h, MG2 to 75, coupling above (Fig. 6)."""
+    cycle = load_cycle("UDDS")
+    result = simulate_dual(cycle, VEHICLE, _dual(designs=DESIGNS[:1]), RuleBasedStrategy(hysteresis_kmh=0.0))
+    speed = wheel_demand(cycle, VEHICLE).speed_ms * 3.6
+    mode = result.mode[0]
+    moving = result.moving
+    assert np.all(mode[moving & (speed < 30) & (result.torque_mg1_nm[0] != 0)] != MODE_DUAL)
+    assert np.all(mode[moving & (speed >= 75)] == MODE_DUAL)
+    share = result.summary()["mode_share_pct"]
+    assert share["mg2"] > share["mg1"] and share["mg2"] > share["dual"]  # "mostly MG2 mode" (section 5.1)
+
+
+def test_regen_off_sends_all_braking_to_friction():
+    cycle = load_cycle("NEDC")
+    s = simulate_dual(cycle, VEHICLE, _dual(designs=DESIGNS[:1]), RuleBasedStrategy(regen=False)).summary()
+    assert s["friction_brake_kwh"] == pytest.approx(-s["wheel_negative_kwh"], rel=1e-12)
+
+
+def test_pack_current_matches_power_equation():
+    pack = default_pack()
+    power = np.array([[20e3, -15e3, 0.0, 60e3]])
+    trace = simulate_pack(pack, power, np.ones(4), 0.9)
+    terminal = (trace.ocv_v - trace.current_a * trace.resistance_ohm) * trace.current_a
+    np.testing.assert_allclose(terminal, power, rtol=1e-12, atol=1e-9)
