@@ -153,8 +153,23 @@ class DriveCycle:
             g = np.concatenate([self.grade_pct[:1], np.tile(self.grade_pct[1:], times)])
         return DriveCycle(f"{times}x{self.name}", t, v, g, self.source, dict(self.meta))
 
+    def followed_by(self, other: DriveCycle, name: str | None = None) -> DriveCycle:
+        """This cycle then ``other``, joined by one interval of ``other``'s first step length (both
+        ends are kept; a standstill joint is the usual case)."""
+        gap = float(other.dt_s[0])
+        t = np.concatenate([self.time_s, self.time_s[-1] + gap + (other.time_s - other.time_s[0])])
+        v = np.concatenate([self.speed_kmh, other.speed_kmh])
+        g = None
+        if self.grade_pct is not None or other.grade_pct is not None:
+            g = np.concatenate([_grade_or_zero(self), _grade_or_zero(other)])
+        return DriveCycle(name or f"{self.name}+{other.name}", t, v, g, f"{self.source}; {other.source}")
+
     def with_name(self, name: str) -> DriveCycle:
         return DriveCycle(name, self.time_s, self.speed_kmh, self.grade_pct, self.source, dict(self.meta))
+
+
+def _grade_or_zero(cycle: DriveCycle) -> np.ndarray:
+    return cycle.grade_pct if cycle.grade_pct is not None else np.zeros(cycle.n_samples)
 
 
 # --------------------------------------------------------------------------- loading
@@ -282,11 +297,23 @@ def demand_power_w(cycle: DriveCycle, vehicle: Vehicle) -> np.ndarray:
     return v * force / vehicle.transmission_efficiency
 
 
+def _in_band(speed_kmh: np.ndarray, band_kmh: tuple[float, float]) -> np.ndarray:
+    """Samples with lo ≤ v < hi (the Table 3 convention)."""
+    lo, hi = band_kmh
+    return (speed_kmh >= lo) & (speed_kmh < hi)
+
+
 def band_share_pct(cycle: DriveCycle, band_kmh: tuple[float, float]) -> float:
     """Share of samples with lo ≤ v < hi, standstill included, % (Table 3 convention)."""
-    lo, hi = band_kmh
+    return float(100.0 * np.mean(_in_band(cycle.speed_kmh, band_kmh)))
+
+
+def band_speeds_kmh(cycle: DriveCycle, band_kmh: tuple[float, float], moving_only: bool = True) -> np.ndarray:
+    """Speeds of the samples inside the band (lo ≤ v < hi), km/h; ``moving_only`` drops standstill
+    (v = 0), which a 0-x band otherwise counts. Used for a band's representative speed (eq. 13)."""
     v = cycle.speed_kmh
-    return float(100.0 * np.mean((v >= lo) & (v < hi)))
+    mask = _in_band(v, band_kmh) & (v > 0.0) if moving_only else _in_band(v, band_kmh)
+    return v[mask]
 
 
 def power_share_pct(power_w: np.ndarray, band_kw: tuple[float, float]) -> float:
