@@ -289,7 +289,7 @@ def demand_power_w(cycle: DriveCycle, vehicle: Vehicle) -> np.ndarray:
     with the forward difference ``a_k = (v_{k+1} − v_k)/dt``.
 
     This sample-wise form (not the simulation's interval scheme) is what reproduces the paper's
-    Table 3 maximum powers: within 0.1 kW on all seven public cycles.
+    Table 3 maximum powers: within 0.05 kW on six of the seven public cycles (ECE: 0.19 kW).
     """
     v = cycle.speed_ms[:-1]
     grade = grade_pct_to_rad(cycle.grade_pct[:-1]) if cycle.grade_pct is not None else 0.0

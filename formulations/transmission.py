@@ -13,8 +13,8 @@ import numpy as np
 
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, MotorSpec
-from formulations.units import grade_pct_to_rad, rad_to_grade_pct
-from formulations.vehicle import Vehicle
+from formulations.units import grade_pct_to_rad, kmh_to_ms, rad_to_grade_pct
+from formulations.vehicle import Vehicle, road_load_force_n
 
 K_BOUNDS = (1.5, 4.0)  # structural range of the planetary characteristic parameter (section 3.3.1)
 
@@ -72,11 +72,28 @@ def min_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC) -> float:
     return grade_force_n(vehicle) * _traction_per_torque(vehicle) / mg1.max_torque_nm
 
 
+def adhesion_force_n(vehicle: Vehicle) -> float:
+    """``F_Z·φ`` of (20): the driven axle's share of the weight times the adhesion coefficient, N."""
+    return vehicle.driven_axle_load_share * vehicle.weight_n * vehicle.adhesion_coefficient
+
+
 def max_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC) -> float:
     """Upper bound of i0·(1+k) from (20): MG1's peak tractive force stays below adhesion
     ``F_Z·φ`` (F_Z = driven-axle share of the weight)."""
-    f_z = vehicle.driven_axle_load_share * vehicle.weight_n
-    return f_z * vehicle.adhesion_coefficient * _traction_per_torque(vehicle) / mg1.max_torque_nm
+    return adhesion_force_n(vehicle) * _traction_per_torque(vehicle) / mg1.max_torque_nm
+
+
+def climb_force_n(vehicle: Vehicle) -> float:
+    """Bracket of eq. (14): ``m·g·(f·cos α + sin α) + C_D·A·u_i²/21.15`` at the target grade and
+    climbing speed (Table 1: 28 % at 20 km/h), N — the road load of eq. (18) with a = 0."""
+    alpha = grade_pct_to_rad(vehicle.max_grade_pct)
+    return float(road_load_force_n(vehicle, kmh_to_ms(vehicle.grade_speed_kmh), grade_rad=alpha))
+
+
+def mg1_min_torque_nm(vehicle: Vehicle, total_ratio):
+    """Eq. (14): smallest MG1 peak torque that climbs the target grade at ``grade_speed_kmh``
+    through the MG1-mode total ratio ``i_MGX = i0·(1+k)``, N·m: ``F_climb·r/(i_MGX·η_t)``."""
+    return climb_force_n(vehicle) * _traction_per_torque(vehicle) / np.asarray(total_ratio, dtype=float)
 
 
 def coupled_max_speed_kmh(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC):

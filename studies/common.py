@@ -19,6 +19,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from formulations.config import (
+    Config,
+    build_battery,
+    build_design,
+    build_motor,
+    build_strategy,
+    build_vehicle,
+    load_config,
+)
 from formulations.errors import InputError
 
 
@@ -47,12 +56,34 @@ class StudyResult:
 
 @dataclass
 class StudyContext:
-    """Options plus what earlier studies of the same run produced (``results[name]``) and a
-    cache for expensive shared objects (keyed by the study that made them)."""
+    """Options, the validated configuration (vehicle, motors, battery, strategy, design, study
+    settings; the paper's set-up by default), what earlier studies of the same run produced
+    (``results[name]``) and a cache for expensive shared objects."""
 
     options: StudyOptions = field(default_factory=StudyOptions)
     results: dict[str, StudyResult] = field(default_factory=dict)
     cache: dict[str, Any] = field(default_factory=dict)
+    config: Config = field(default_factory=load_config)
+
+    @property
+    def vehicle(self):
+        return build_vehicle(self.config)
+
+    def motor(self, which: str):
+        """Motor model of ``mg1``, ``mg2`` or ``baseline`` (the configured loss model)."""
+        return build_motor(self.config, which)
+
+    @property
+    def battery(self):
+        return build_battery(self.config)
+
+    @property
+    def strategy(self):
+        return build_strategy(self.config)
+
+    @property
+    def design(self):
+        return build_design(self.config)
 
     @property
     def quick(self) -> bool:
@@ -104,6 +135,14 @@ def run_cli(main: Callable[[list[str] | None], int], argv: list[str] | None = No
         print("interrupted", file=sys.stderr)
         sys.exit(130)
     sys.exit(code or 0)
+
+
+def add_config_flags(parser: argparse.ArgumentParser) -> None:
+    """``--config FILE`` (repeatable) and ``--set section.key=value`` (repeatable)."""
+    parser.add_argument("--config", action="append", default=[], metavar="FILE",
+                        help="TOML config file(s) over the paper's defaults in data/configs (repeatable)")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="override one config value, e.g. --set vehicle.mass_kg=1600 (repeatable)")
 
 
 def add_debug_flag(parser: argparse.ArgumentParser) -> None:

@@ -1,7 +1,9 @@
 """``python -m studies.evaluate``: simulate one design on one cycle (DESIGN §7).
 
-Prints a short human summary, or with ``--json`` one JSON object with the keys of DESIGN §7
-(``energy_kwh`` is ΔSOC × nominal pack energy, as the paper reports it).
+Settings come from the configuration (the paper's set-up in data/configs, ``--config FILE`` and
+``--set section.key=value`` on top); the design and strategy flags override it. Prints a short
+human summary, or with ``--json`` one JSON object with the keys of DESIGN §7 (``energy_kwh`` is
+ΔSOC × nominal pack energy, as the paper reports it).
 """
 
 from __future__ import annotations
@@ -9,58 +11,70 @@ from __future__ import annotations
 import argparse
 import json
 
+from formulations.config import (
+    build_battery,
+    build_design,
+    build_motor,
+    build_strategy,
+    build_vehicle,
+    load_config,
+)
 from formulations.cycle import load_cycle
-from formulations.errors import InputError
-from formulations.motor import BASELINE_SPEC, DEFAULT_MOTOR_MODEL, MG1_SPEC, MG2_SPEC, MOTOR_MODELS, make_motor
+from formulations.motor import MOTOR_MODELS
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
-from formulations.transmission import PAPER_OPTIMIZED_DESIGN, SINGLE_FINAL_DRIVE, PlanetaryDesign
-from formulations.vehicle import Vehicle
+from formulations.transmission import PlanetaryDesign
 from solvers.simulate import simulate_dual, simulate_single
 from solvers.split import SPLIT_METHODS
-from solvers.strategy import RuleBasedStrategy
-from studies.common import add_debug_flag, jsonable, run_cli
+from studies.common import add_config_flags, add_debug_flag, jsonable, run_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m studies.evaluate", description="Simulate one design on one cycle.")
     p.add_argument("--cycle", required=True, help="a shipped cycle name (UDDS, NEDC, WLTC, Zibo_urban, ...) or a CSV")
     p.add_argument("--powertrain", choices=("single", "dual"), default="dual")
-    d = PAPER_OPTIMIZED_DESIGN
-    p.add_argument("--k", type=float, default=d.k, help=f"planetary ring/sun ratio (default {d.k})")
-    p.add_argument("--i1", type=float, default=d.i1, help=f"MG2 fixed gear ratio (default {d.i1})")
-    p.add_argument("--i0", type=float, default=None,
-                   help=f"final drive ratio (default {d.i0} dual, {SINGLE_FINAL_DRIVE} single)")
+    p.add_argument("--k", type=float, help="planetary ring/sun ratio (default: config [design], 2.4)")
+    p.add_argument("--i1", type=float, help="MG2 fixed gear ratio (default: config, 1.8)")
+    p.add_argument("--i0", type=float, help="final drive ratio (default: config, 4.1 dual / 8.28 single)")
     p.add_argument("--strategy", choices=("rule", "dp"), default="rule", help="rule-based (default) or the DP optimum")
-    p.add_argument("--split", choices=SPLIT_METHODS, default="grid", help="speed-split solver in speed coupling")
+    p.add_argument("--split", choices=SPLIT_METHODS, help="speed-split solver in speed coupling (default: config)")
     p.add_argument("--no-regen", action="store_true", help="no regenerative braking (friction brakes only)")
-    p.add_argument("--motor-model", choices=MOTOR_MODELS, default=DEFAULT_MOTOR_MODEL)
-    p.add_argument("--soc-init", type=float, default=0.9, help="initial SOC (default 0.9)")
+    p.add_argument("--motor-model", choices=MOTOR_MODELS, help="motor loss model (default: config, param-pm100)")
+    p.add_argument("--soc-init", type=float, help="initial SOC (default: config, 0.9)")
     p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN §7 keys)")
+    add_config_flags(p)
     add_debug_flag(p)
     return p
 
 
 def evaluate(args: argparse.Namespace) -> dict:
-    if not 0.0 < args.soc_init <= 1.0:
-        raise InputError(f"--soc-init must be in (0, 1], got {args.soc_init}")
+    sets = list(args.set)
+    if args.motor_model:
+        sets.append(f"motors.model={args.motor_model}")
+    if args.soc_init is not None:
+        sets.append(f"battery.soc_init={args.soc_init}")
+    if args.split:
+        sets.append(f"strategy.split={args.split}")
+    if args.no_regen:
+        sets.append("strategy.regen=false")
+    cfg = load_config(args.config, sets)
     cycle = load_cycle(args.cycle)
-    vehicle = Vehicle()
+    vehicle, battery = build_vehicle(cfg), build_battery(cfg)
+    soc_init = cfg.get("battery", "soc_init")
+    strategy = build_strategy(cfg)
     if args.powertrain == "single":
-        motor = make_motor(BASELINE_SPEC, args.motor_model)
-        result = simulate_single(cycle, vehicle, SingleMotorPowertrain(motor, args.i0 or SINGLE_FINAL_DRIVE),
-                                 regen=not args.no_regen, soc_init=args.soc_init)
+        i0 = args.i0 if args.i0 is not None else cfg.get("design", "single_i0")
+        result = simulate_single(cycle, vehicle, SingleMotorPowertrain(build_motor(cfg, "baseline"), i0),
+                                 regen=strategy.regen, battery=battery, soc_init=soc_init)
         return result.summary()
-    design = PlanetaryDesign(args.k, args.i1, args.i0 if args.i0 is not None else PAPER_OPTIMIZED_DESIGN.i0)
-    mg1, mg2 = make_motor(MG1_SPEC, args.motor_model), make_motor(MG2_SPEC, args.motor_model)
-    powertrain = DualMotorPowertrain(mg1, mg2, design.k, design.i1, design.i0)
-    strategy = RuleBasedStrategy(regen=not args.no_regen, split=args.split)
+    d = build_design(cfg)
+    given = {n: getattr(args, n) for n in ("k", "i1", "i0")}
+    design = PlanetaryDesign(*(getattr(d, n) if v is None else v for n, v in given.items()))
+    powertrain = DualMotorPowertrain(build_motor(cfg, "mg1"), build_motor(cfg, "mg2"), design.k, design.i1, design.i0)
     if args.strategy == "dp":
-        try:
-            from solvers.dp import evaluate_dp
-        except ModuleNotFoundError:
-            raise InputError("--strategy dp: the DP benchmark is not built yet") from None
-        return evaluate_dp(cycle, vehicle, powertrain, strategy, soc_init=args.soc_init)
-    return simulate_dual(cycle, vehicle, powertrain, strategy, soc_init=args.soc_init).summary()
+        from solvers.dp import evaluate_dp
+
+        return evaluate_dp(cycle, vehicle, powertrain, strategy, soc_init=soc_init)
+    return simulate_dual(cycle, vehicle, powertrain, strategy, battery=battery, soc_init=soc_init).summary()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,7 +8,8 @@ from formulations.vehicle import Vehicle, size_battery, size_power
 
 def test_power_sizing_matches_paper():
     s = size_power(Vehicle())
-    # the paper prints P_max1 ≈ 29.2, P_max2 ≈ 77.5, P_max3 ≈ 28.3 kW and rounds to 80 kW
+    # the paper rounds the maximum to 80 kW; the three parts (≈ 29.2, 77.5, 28.3 kW) are our acceptance
+    # values at the paper's printed precision (its text gives only the rounded result)
     assert s.p_max1_w / 1e3 == pytest.approx(29.2, abs=0.05)
     assert s.p_max2_w / 1e3 == pytest.approx(77.5, abs=0.05)
     assert s.p_max3_w / 1e3 == pytest.approx(28.3, abs=0.05)

@@ -1,0 +1,161 @@
+"""Section 3.3 and Table 5: the transmission designs (k, i1, i0), their maximum speed and grade, the
+ratio bounds of eq. (15) and the constraints (19)-(21) — and, later, the PSO of section 3.3.2.
+
+results.json ``transmission``:
+
+* ``primary`` (the paper's 2.6, 1.9, 3.7), ``paper_optimized`` (its 2.4, 1.8, 4.1) and
+  ``optimized`` (our PSO's best; ``None`` until the PSO exists), each with ``k``, ``i1``, ``i0``,
+  ``max_speed_kmh`` (speed coupling, both motors at maximum speed: eq. 5 / the right side of 21),
+  ``max_grade_pct`` (MG1 mode at MG1's peak torque: eqs 2 and 19) and ``nedc_energy_kwh``
+  (``None`` until the simulation exists);
+* ``ratio_bounds``: eq. (15) for the single-motor baseline (Table 1 motor) and the (19)-(20)
+  interval of ``i0·(1+k)`` for MG1, each from the closed form and from the two LPs of
+  :mod:`formulations.programs.sizing`;
+* ``constraints``: (19)-(21) per design, as the scaled ``g ≤ 0`` values and as the raw quantities.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from formulations.data_paths import paper_values
+from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
+from formulations.programs.sizing import solve_mg1_ratio_interval, solve_ratio_interval
+from formulations.transmission import (
+    K_BOUNDS,
+    PAPER_OPTIMIZED_DESIGN,
+    PRIMARY_DESIGN,
+    PlanetaryDesign,
+    constraint_values,
+    coupled_max_speed_kmh,
+    is_feasible,
+    max_mg1_ratio,
+    mg1_max_grade_pct,
+    mg1_ratio,
+    min_mg1_ratio,
+    ratio_bounds,
+)
+from formulations.vehicle import Vehicle
+from studies.common import StudyContext, StudyResult, pct_diff
+
+
+# ============================================================================ PSO — NOT BUILT YET
+# PLACE FOR THE PSO (section 3.3.2; solvers/pso.py): return our best design, or None while the PSO
+# does not exist. It should minimise the energy of eq. (17) over China_CITY's stand-in, Zibo_suburban
+# and UDDS subject to (19)-(21) and K_BOUNDS, with the paper's settings (paper_values()["table5"]["pso"]:
+# 50 particles x 100 iterations; ctx.quick shrinks them) and ctx.seed. Whatever it returns is
+# evaluated by design_row() like the paper's two designs, so the table needs no change.
+def optimized_design(ctx: StudyContext) -> PlanetaryDesign | None:
+    """Our PSO's best (k, i1, i0); ``None`` until the PSO is built."""
+    return None
+
+
+def nedc_energy_kwh(design: PlanetaryDesign) -> float | None:
+    """NEDC energy of a design (Table 5's last row, ΔSOC × nominal pack energy); ``None`` until
+    solvers.simulate exists."""
+    return None
+# ============================================================================
+
+
+def design_row(design: PlanetaryDesign, vehicle: Vehicle) -> dict:
+    """Table 5's columns for one design."""
+    return {
+        "k": design.k,
+        "i1": design.i1,
+        "i0": design.i0,
+        "max_speed_kmh": float(coupled_max_speed_kmh(design.k, design.i1, design.i0, vehicle, MG1_SPEC, MG2_SPEC)),
+        "max_grade_pct": float(mg1_max_grade_pct(design.k, design.i0, vehicle, MG1_SPEC)),
+        "nedc_energy_kwh": nedc_energy_kwh(design),
+    }
+
+
+def constraint_row(design: PlanetaryDesign, vehicle: Vehicle) -> dict:
+    """(19)-(21) for one design: scaled g ≤ 0 values and the quantities they compare."""
+    g19, g20, g21 = (float(x) for x in constraint_values(design.k, design.i1, design.i0, vehicle, MG1_SPEC, MG2_SPEC))
+    return {
+        "g19_grade": g19,
+        "g20_adhesion": g20,
+        "g21_top_speed": g21,
+        "feasible": bool(is_feasible(design.k, design.i1, design.i0, vehicle, MG1_SPEC, MG2_SPEC)),
+        "mg1_total_ratio": float(mg1_ratio(design.k, design.i0)),
+        "mg1_total_ratio_min_eq19": min_mg1_ratio(vehicle, MG1_SPEC),
+        "mg1_total_ratio_max_eq20": max_mg1_ratio(vehicle, MG1_SPEC),
+        "coupled_max_speed_kmh_eq21": float(coupled_max_speed_kmh(design.k, design.i1, design.i0, vehicle)),
+        "required_max_speed_kmh": vehicle.max_speed_kmh,
+    }
+
+
+def run(ctx: StudyContext) -> StudyResult:
+    vehicle = Vehicle()
+    t5 = paper_values()["table5"]
+    designs = {"primary": PRIMARY_DESIGN, "paper_optimized": PAPER_OPTIMIZED_DESIGN}
+    ours = optimized_design(ctx)
+    results = {name: design_row(d, vehicle) for name, d in designs.items()}
+    results["optimized"] = design_row(ours, vehicle) if ours is not None else None
+
+    base_low, base_high = ratio_bounds(vehicle, BASELINE_SPEC.max_torque_nm, BASELINE_SPEC.max_speed_rpm)
+    prog_low, prog_high = solve_ratio_interval(vehicle, BASELINE_SPEC.max_torque_nm, BASELINE_SPEC.max_speed_rpm)
+    mg1_prog_low, mg1_prog_high = solve_mg1_ratio_interval(vehicle, MG1_SPEC)
+    results["ratio_bounds"] = {
+        "baseline_eq15": {
+            "motor": BASELINE_SPEC.name, "low": base_low, "high": base_high,
+            "program_low": prog_low, "program_high": prog_high,
+        },
+        "mg1_eq19_20": {
+            "motor": MG1_SPEC.name, "low": min_mg1_ratio(vehicle, MG1_SPEC), "high": max_mg1_ratio(vehicle, MG1_SPEC),
+            "program_low": mg1_prog_low, "program_high": mg1_prog_high,
+        },
+        "k_bounds": list(K_BOUNDS),
+    }
+    all_designs = designs | ({"optimized": ours} if ours is not None else {})
+    results["constraints"] = {name: constraint_row(d, vehicle) for name, d in all_designs.items()}
+    results["paper"] = {k: t5[k] for k in ("primary", "optimized", "improvement_pct")}
+
+    tables = {"table5_transmission": table5(results, t5)}
+    p, o = results["primary"], results["paper_optimized"]
+    summary = [
+        f"max speed {p['max_speed_kmh']:.1f}/{o['max_speed_kmh']:.1f} km/h (paper {t5['primary']['max_speed_kmh']}/"
+        f"{t5['optimized']['max_speed_kmh']}), max grade {p['max_grade_pct']:.1f}/{o['max_grade_pct']:.1f} % "
+        f"(paper {t5['primary']['max_grade_pct']}/{t5['optimized']['max_grade_pct']}); our PSO: "
+        + ("not built yet" if ours is None else f"k={ours.k:.3g}, i1={ours.i1:.3g}, i0={ours.i0:.3g}")
+    ]
+    return StudyResult("transmission", results, tables, summary)
+
+
+def table5(results: dict, t5: dict) -> pd.DataFrame:
+    """Table 5: the paper's primary and optimised columns beside ours (the same designs evaluated by
+    our model) and our PSO's design (blank until it exists)."""
+    items = [
+        ("k", "Characteristic parameter, k", "-"),
+        ("i1", "Fixed gear ratio, i1", "-"),
+        ("i0", "Final reduction gear ratio, i0", "-"),
+        ("max_speed_kmh", "Maximum speed", "km/h"),
+        ("max_grade_pct", "Maximum climbing grade", "%"),
+        ("nedc_energy_kwh", "Energy consumption under NEDC", "kWh"),
+    ]
+    improvement_key = {"max_speed_kmh": "max_speed", "max_grade_pct": "max_grade", "nedc_energy_kwh": "nedc_energy"}
+    ours_opt = results["optimized"] or {}
+    rows = []
+    for key, item, unit in items:
+        ours_p, ours_o = results["primary"][key], results["paper_optimized"][key]
+        measured = key in improvement_key and ours_p is not None and ours_o is not None
+        change = pct_diff(ours_o, ours_p) if measured else None  # the paper prints "-" for the parameters
+        rows.append({
+            "item": item, "unit": unit,
+            "paper_primary": t5["primary"][key], "ours_primary": ours_p,
+            "paper_optimized": t5["optimized"][key], "ours_paper_optimized": ours_o,
+            "ours_pso": ours_opt.get(key),
+            "paper_improvement_pct": t5["improvement_pct"].get(improvement_key.get(key, "")),
+            "ours_change_pct": change,
+            "note": _NOTES.get(key, ""),
+        })
+    return pd.DataFrame(rows)
+
+
+_NOTES = {
+    "max_speed_kmh": "speed coupling with both motors at their maximum speed (6200/7500 rpm), eq. (5)/(21); "
+    "the paper's -5.6 % is 136/144 of its rounded values",
+    "max_grade_pct": "MG1 mode at MG1's 145 N m through i0(1+k), without aero (as in eq. 19); "
+    "the paper's 5.7 % is 37/35 of its rounded values",
+    "nedc_energy_kwh": "needs solvers.simulate (not built yet); the paper prints the 7.1 % reduction as positive",
+}
