@@ -212,12 +212,16 @@ def read_cycle_csv(path: str | Path, name: str | None = None) -> DriveCycle:
     if not path.is_file():
         raise InputError(f"{path}: cycle file not found")
     try:
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+        # keep blank lines so that reported line numbers match the file; trailing ones are dropped
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, skip_blank_lines=False)
     except pd.errors.EmptyDataError:
         raise InputError(f"{path}: file is empty (expected a header 'time_s,speed_kmh' and rows)") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: not a readable CSV file ({str(exc).splitlines()[0]})") from None
     frame.columns = [c.strip() for c in frame.columns]
+    blank = (frame.fillna("").astype(str).apply(lambda col: col.str.strip()) == "").all(axis=1).to_numpy()
+    n_rows = len(frame) - int(np.argmax(~blank[::-1])) if (~blank).any() else 0
+    frame = frame.iloc[:n_rows]
     missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
     if missing:
         raise InputError(

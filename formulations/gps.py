@@ -1,0 +1,768 @@
+"""Logged drives (GPS positions or a logged speed) -> 1 Hz :class:`~formulations.cycle.DriveCycle`.
+
+Two paths, both ending on the integer-second grid ``time_s = 0, 1, ..., floor(T)`` (time from the first record):
+
+**Positions** (GPX, CSV with time + lat/lon, the barefoot JSON), :func:`cycle_from_fixes`:
+
+1. great-circle (haversine) distance between consecutive fixes on a sphere of radius
+   :data:`EARTH_RADIUS_M` = 6 371 008.8 m (the IUGG mean Earth radius R1 of WGS 84);
+2. held-fix / outage repair, one forward pass over the fixes (:func:`repair_fixes`; the rule of
+   data/real_road/README.md): a fix identical to the last kept fix is a genuine stop if the step speed into it
+   was below ``stop_speed_kmh`` (15 km/h), otherwise a missing fix (frozen receiver, tunnel). A fix whose
+   apparent speed from the last kept fix exceeds ``max_jump_speed_kmh`` (250 km/h) is an implausible jump,
+   treated as an outage: an isolated outlier (away and straight back) is dropped; after a "stop" of identical
+   fixes from which the jump becomes plausible, that stop was a frozen fix and its fixes become missing; a jump
+   that no outage explains and from which the track goes on is a discontinuity of the log (fixes lost with
+   their time stamps) whose distance is not counted (``discontinuity_m`` in ``meta``). Missing fixes are
+   dropped, so the cumulative distance is interpolated linearly in time across them;
+3. cumulative distance interpolated linearly to integer seconds; speed = centred difference (one-sided at the
+   ends), i.e. the mean of the two adjacent 1-s step speeds (``numpy.gradient``);
+4. the smoothing filter below.
+
+**Logged speed** (a ``speed_kmh``/``speed``/``speed_ms`` column, e.g. CAN speed or a derived trace),
+:func:`cycle_from_speed_log`:
+
+1. optional *de-hold* of sample-and-hold traces: each run of identical consecutive values is replaced by the
+   linear interpolation between the first samples of the runs (the value is taken as fresh when it first
+   appears); runs below ``stop_speed_kmh`` (0.5 km/h) keep their last sample too, so stops stay stops;
+2. linear interpolation onto the 1 s grid (bridges logging gaps);
+3. the smoothing filter below.
+
+**Smoothing filter** (:func:`moving_average`): a centred moving average of ``smooth_s`` samples at 1 Hz
+(rounded up to an odd count; ends padded by repeating the end value). It keeps speeds ≥ 0 and stops of more than
+``smooth_s`` samples at exactly 0, and changes the distance only through the end padding. ``smooth_s = 0`` or 1
+switches it off.
+
+The cycle validator (10 m/s², 250 km/h, DESIGN §6) is *not* loosened: the processed trace is checked against it
+and an :class:`InputError` asks for more smoothing when it fails. The cycle's ``meta`` records the processing:
+method, filter, repairs, and the distance before and after (``distance_before_m``, ``distance_after_m``,
+``distance_change_rel``) plus the largest acceleration before and after smoothing.
+
+Every reader fails with an :class:`InputError` that names the file, the line (the record for JSON) and the column
+or element. Exact duplicate records are dropped (counted in ``meta``); any other non-increasing time is an error.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from formulations.cycle import MAX_ACCEL_MS2, MAX_SPEED_KMH, DriveCycle, validate_trace
+from formulations.errors import InputError
+from formulations.units import kmh_to_ms, ms_to_kmh
+
+EARTH_RADIUS_M = 6371008.8  # IUGG mean Earth radius R1 = (2a + b)/3 of the WGS 84 ellipsoid, m
+
+DEFAULT_STOP_SPEED_KMH = 15.0  # held fixes after a slower step are a genuine stop
+DEFAULT_MAX_JUMP_SPEED_KMH = 250.0  # an apparent speed above this between fixes is a jump (outage)
+DEFAULT_DEHOLD_STOP_KMH = 0.5  # runs of logged speed below this are stops (kept flat by de-hold)
+DEFAULT_SMOOTH_S = 5  # centred moving average window, samples at 1 Hz
+
+# Column names accepted in CSV logs (matched case-insensitively, surrounding blanks ignored), by priority.
+TIME_COLUMNS = ("time_s", "time", "timestamp", "datetime", "date_time", "utc")
+LAT_COLUMNS = ("lat", "latitude", "lat_deg")
+LON_COLUMNS = ("lon", "lng", "long", "longitude", "lon_deg")
+SPEED_COLUMNS = {"speed_kmh": 1.0, "speed": 1.0, "speed_ms": 3.6, "speed_mps": 3.6, "speed_m_s": 3.6}
+DATE_FORMAT = "%m/%d/%Y"  # a separate ``Date`` column (the Rabat logs: M/D/Y)
+
+
+# --------------------------------------------------------------------------- records
+@dataclass(frozen=True)
+class LogRecords:
+    """The usable records of a log, in time order.
+
+    ``time_s`` is seconds since the first record; ``where`` names each record's place in the source
+    (e.g. ``"line 17"``) for error messages. Positions or speed (or both) are present.
+    """
+
+    source: str
+    time_s: np.ndarray
+    where: tuple[str, ...]
+    lat_deg: np.ndarray | None = None
+    lon_deg: np.ndarray | None = None
+    speed_kmh: np.ndarray | None = None
+    speed_column: str = ""
+    start_time: str = ""
+    notes: dict = field(default_factory=dict)
+
+    @property
+    def n_records(self) -> int:
+        return int(self.time_s.size)
+
+    @property
+    def has_positions(self) -> bool:
+        return self.lat_deg is not None
+
+    @property
+    def has_speed(self) -> bool:
+        return self.speed_kmh is not None
+
+
+def haversine_m(lat1_deg, lon1_deg, lat2_deg, lon2_deg) -> np.ndarray:
+    """Great-circle distance between points on a sphere of radius :data:`EARTH_RADIUS_M`, m (broadcasts)."""
+    p1, p2 = np.radians(lat1_deg), np.radians(lat2_deg)
+    dphi = p2 - p1
+    dlam = np.radians(np.asarray(lon2_deg) - np.asarray(lon1_deg))
+    h = np.sin(0.5 * dphi) ** 2 + np.cos(p1) * np.cos(p2) * np.sin(0.5 * dlam) ** 2
+    return 2.0 * EARTH_RADIUS_M * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0)))
+
+
+def read_log(path: str | Path, *, date_glitches: str = "drop", speed_column: str | None = None) -> LogRecords:
+    """Read a GPX (``.gpx``), CSV (``.csv``) or barefoot JSON (``.json``) log."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: log file not found")
+    suffix = path.suffix.lower()
+    if suffix == ".gpx":
+        return read_gpx(path)
+    if suffix == ".json":
+        return read_barefoot_json(path)
+    if suffix in (".csv", ".txt"):
+        return read_csv_log(path, date_glitches=date_glitches, speed_column=speed_column)
+    raise InputError(f"{path}: unknown log format {suffix or '(no suffix)'!r} (expected .gpx, .csv or .json)")
+
+
+def read_gpx(path: str | Path) -> LogRecords:
+    """Track points (else route points) of a GPX file; every point needs a ``time``."""
+    import gpxpy
+    import gpxpy.gpx
+
+    path = Path(path)
+    text = _read_text(path)
+    if not text.strip():
+        raise InputError(f"{path}: file is empty (expected a GPX document with track points)")
+    scanned = {tag: _scan_points(path, text, tag) for tag in ("trkpt", "rtept")}  # checks lat/lon per line
+    try:
+        gpx = gpxpy.parse(text)
+    except (gpxpy.gpx.GPXException, ValueError) as exc:  # GPXXMLSyntaxException is a GPXException
+        raise InputError(f"{path}: not a readable GPX file ({_one_line(exc)})") from None
+    points = [p for trk in gpx.tracks for seg in trk.segments for p in seg.points]
+    tag = "trkpt"
+    if not points:
+        points = [p for rte in gpx.routes for p in rte.points]
+        tag = "rtept"
+    if not points:
+        raise InputError(f"{path}: no track points (<trkpt>) or route points (<rtept>) found")
+    scan = scanned[tag] if len(scanned[tag]) == len(points) else [(0, None)] * len(points)
+    where = tuple(f"line {line} (<{tag}> {i + 1})" if line else f"<{tag}> {i + 1}" for i, (line, _) in enumerate(scan))
+    lat = np.array([p.latitude for p in points], dtype=float)
+    lon = np.array([p.longitude for p in points], dtype=float)
+    stamps = np.empty(len(points))
+    for i, p in enumerate(points):
+        if p.time is None:
+            raw = scan[i][1]
+            what = "missing time stamp" if raw is None else f"unparseable time stamp {raw.strip()!r}"
+            raise InputError(f"{path}: {where[i]}, element 'time': {what}")
+        t = pd.Timestamp(p.time)
+        stamps[i] = (t.tz_localize("UTC") if t.tzinfo is None else t).timestamp()  # GPX times are UTC
+    return _finish(
+        path,
+        stamps,
+        where,
+        "element 'time'",
+        lat=lat,
+        lon=lon,
+        lat_label="attribute 'lat'",
+        lon_label="attribute 'lon'",
+        start_time=str(points[0].time),
+    )
+
+
+def _scan_points(path: Path, text: str, tag: str) -> list[tuple[int, str | None]]:
+    """(line, raw time text or None) of each ``<tag>`` element in document order; its ``lat``/``lon`` attributes
+    must be numbers (checked here, where the line is known)."""
+    pattern = re.compile(rf"<(?:[\w.-]+:)?{tag}\b([^>]*?)(?:/>|>(.*?)</(?:[\w.-]+:)?{tag}\s*>)", re.DOTALL)
+    out = []
+    for m in pattern.finditer(text):
+        line = text.count("\n", 0, m.start()) + 1
+        for attr in ("lat", "lon"):
+            a = re.search(rf"\b{attr}\s*=\s*(['\"])(.*?)\1", m.group(1))
+            if a is None:
+                raise InputError(f"{path}: line {line} (<{tag}> {len(out) + 1}), attribute '{attr}': missing")
+            try:
+                float(a.group(2))
+            except ValueError:
+                raise InputError(
+                    f"{path}: line {line} (<{tag}> {len(out) + 1}), attribute '{attr}': not a number {a.group(2)!r}"
+                ) from None
+        tm = re.search(r"<(?:[\w.-]+:)?time\s*>(.*?)</", m.group(2) or "", re.DOTALL)
+        out.append((line, tm.group(1) if tm else None))
+    return out
+
+
+_POINT_RE = re.compile(r"^\s*POINT\s*\(\s*(\S+)\s+(\S+)\s*\)\s*$", re.IGNORECASE)
+
+
+def read_barefoot_json(path: str | Path) -> LogRecords:
+    """The barefoot test-trace JSON: a list of ``{"point": "POINT(lon lat)", "time": "...", ...}``."""
+    path = Path(path)
+    text = _read_text(path)
+    if not text.strip():
+        raise InputError(f"{path}: file is empty (expected a JSON list of {{point, time}} records)")
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg})") from None
+    if not isinstance(data, list):
+        raise InputError(f"{path}: expected a JSON list of records, found {type(data).__name__}")
+    where = tuple(f"record {i + 1}" for i in range(len(data)))
+    lat, lon, times = np.empty(len(data)), np.empty(len(data)), []
+    for i, rec in enumerate(data):
+        if not isinstance(rec, dict):
+            raise InputError(f"{path}: {where[i]}: expected an object with keys 'point' and 'time'")
+        for key in ("point", "time"):
+            if key not in rec:
+                raise InputError(f"{path}: {where[i]}, key '{key}': missing")
+        m = _POINT_RE.match(str(rec["point"]))
+        try:
+            lon[i], lat[i] = float(m.group(1)), float(m.group(2))  # WKT order: lon lat
+        except (AttributeError, ValueError):
+            raise InputError(
+                f"{path}: {where[i]}, key 'point': expected 'POINT(lon lat)', got {rec['point']!r}"
+            ) from None
+        times.append(str(rec["time"]))
+    stamps = _parse_datetimes(path, pd.Series(times, dtype=object), where, "key 'time'")
+    return _finish(
+        path,
+        stamps,
+        where,
+        "key 'time'",
+        lat=lat,
+        lon=lon,
+        lat_label="key 'point'",
+        lon_label="key 'point'",
+        start_time=times[0] if times else "",
+    )
+
+
+def read_csv_log(path: str | Path, *, date_glitches: str = "drop", speed_column: str | None = None) -> LogRecords:
+    """A CSV log with a time column and lat/lon and/or a speed column (see the module docstring for the names).
+
+    Time: a numeric column (seconds), a date-time column (ISO 8601 or similar), or separate ``Date``
+    (:data:`DATE_FORMAT`, M/D/Y) and ``Time`` (H:M:S) columns. With separate columns, rows whose ``Date`` does not
+    parse are logger glitches (the Rabat logs): ``date_glitches="drop"`` drops them (counted in ``notes``),
+    ``"error"`` rejects the file. ``speed_column`` picks the speed column by name (km/h) instead of the defaults.
+    """
+    if date_glitches not in ("drop", "error"):
+        raise InputError(f"date_glitches must be 'drop' or 'error', got {date_glitches!r}")
+    path = Path(path)
+    try:
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, skip_blank_lines=False)
+    except pd.errors.EmptyDataError:
+        raise InputError(f"{path}: file is empty (expected a header with time and lat/lon or speed columns)") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not a readable CSV file ({_one_line(exc)})") from None
+    frame.columns = [str(c).strip() for c in frame.columns]
+    lines = np.arange(len(frame)) + 2  # line 1 is the header; blank lines are kept as rows, then dropped
+    blank = (frame.apply(lambda col: col.str.strip()) == "").all(axis=1).to_numpy() if len(frame.columns) else []
+    if len(frame):
+        frame, lines = frame.loc[~blank].reset_index(drop=True), lines[~blank]
+    by_lower = {c.lower(): c for c in frame.columns}
+    found = ", ".join(frame.columns) or "none"
+
+    def pick(names) -> str | None:
+        return next((by_lower[n] for n in names if n in by_lower), None)
+
+    lat_col, lon_col = pick(LAT_COLUMNS), pick(LON_COLUMNS)
+    if (lat_col is None) != (lon_col is None):
+        missing = "longitude (lon/lng/longitude)" if lon_col is None else "latitude (lat/latitude)"
+        raise InputError(f"{path}: line 1: missing column {missing} (found {found})")
+    if speed_column is not None:
+        spd_col = by_lower.get(speed_column.strip().lower())
+        if spd_col is None:
+            raise InputError(f"{path}: line 1: missing speed column {speed_column!r} (found {found})")
+        spd_factor = 1.0
+    else:
+        spd_col = pick(SPEED_COLUMNS)
+        spd_factor = SPEED_COLUMNS[spd_col.lower()] if spd_col else 1.0
+    date_col = by_lower.get("date")
+    time_col = pick(TIME_COLUMNS)
+    if time_col is None:
+        raise InputError(
+            f"{path}: line 1: missing time column (one of {', '.join(TIME_COLUMNS)}, or Date + Time) (found {found})"
+        )
+    if lat_col is None and spd_col is None:
+        raise InputError(
+            f"{path}: line 1: missing position columns (lat/latitude + lon/lng/longitude) "
+            f"or a speed column ({', '.join(SPEED_COLUMNS)}) (found {found})"
+        )
+    if frame.empty:
+        raise InputError(f"{path}: no data rows after the header")
+
+    notes: dict = {}
+    if date_col is not None and time_col.lower() == "time":
+        raw_date = frame[date_col].str.strip()
+        day = pd.to_datetime(raw_date, format=DATE_FORMAT, errors="coerce")
+        bad = day.isna().to_numpy()
+        if bad.any():
+            i = int(np.argmax(bad))
+            if date_glitches == "error" or bad.all():
+                raise InputError(
+                    f"{path}: line {lines[i]}, column '{date_col}': unparseable date {raw_date.iloc[i]!r} "
+                    f"(expected M/D/Y)"
+                )
+            notes["dropped_date_glitch_rows"] = int(bad.sum())
+            notes["first_date_glitch_line"] = int(lines[i])
+            frame, lines, day = frame.loc[~bad].reset_index(drop=True), lines[~bad], day[~bad].reset_index(drop=True)
+        where = tuple(f"line {n}" for n in lines)
+        raw_time = frame[time_col].str.strip()
+        tod = pd.to_timedelta(raw_time.where(raw_time != "", "x"), errors="coerce")
+        if tod.isna().any():
+            i = int(np.argmax(tod.isna().to_numpy()))
+            raise InputError(f"{path}: {where[i]}, column '{time_col}': unparseable time {raw_time.iloc[i]!r} (H:M:S)")
+        stamps = ((day + tod) - pd.Timestamp(0)).dt.total_seconds().to_numpy()
+        start_time = f"{frame[date_col].iloc[0]} {raw_time.iloc[0]}"
+    else:
+        where = tuple(f"line {n}" for n in lines)
+        raw_time = frame[time_col].str.strip()
+        numeric = pd.to_numeric(raw_time, errors="coerce")
+        if numeric.notna().all():
+            stamps = numeric.to_numpy(dtype=float)
+            if not np.isfinite(stamps).all():
+                i = int(np.argmax(~np.isfinite(stamps)))
+                raise InputError(f"{path}: {where[i]}, column '{time_col}': not a finite number {raw_time.iloc[i]!r}")
+        else:
+            if numeric.notna().any() and numeric.isna().any() and time_col.lower() == "time_s":
+                i = int(np.argmax(numeric.isna().to_numpy()))
+                what = "empty value" if raw_time.iloc[i] == "" else f"not a number: {raw_time.iloc[i]!r}"
+                raise InputError(f"{path}: {where[i]}, column '{time_col}': {what}")
+            stamps = _parse_datetimes(path, raw_time, where, f"column '{time_col}'")
+        start_time = raw_time.iloc[0]
+
+    lat = lon = speed = None
+    if lat_col is not None:
+        lat = _numeric(path, frame, lat_col, where)
+        lon = _numeric(path, frame, lon_col, where)
+    if spd_col is not None:
+        speed = _numeric(path, frame, spd_col, where) * spd_factor
+    return _finish(
+        path,
+        stamps,
+        where,
+        f"column '{time_col}'",
+        lat=lat,
+        lon=lon,
+        lat_label=f"column '{lat_col}'",
+        lon_label=f"column '{lon_col}'",
+        speed_kmh=speed,
+        speed_label=f"column '{spd_col}'",
+        speed_column=spd_col or "",
+        start_time=start_time,
+        notes=notes,
+    )
+
+
+# --------------------------------------------------------------------------- reader helpers
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not a UTF-8 text file ({_one_line(exc)})") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _parse_datetimes(path: Path, raw: pd.Series, where: tuple[str, ...], label: str) -> np.ndarray:
+    """Seconds since the epoch (UTC; values without a zone are taken as UTC) of date-time strings."""
+    raw = raw.astype(str).str.strip()
+    parsed = pd.to_datetime(raw, utc=True, errors="coerce", format="ISO8601")
+    if parsed.isna().any():
+        fallback = pd.to_datetime(raw[parsed.isna()], utc=True, errors="coerce", format="mixed")
+        parsed = parsed.copy()
+        parsed[parsed.isna()] = fallback
+    if parsed.isna().any():
+        i = int(np.argmax(parsed.isna().to_numpy()))
+        what = "empty value" if raw.iloc[i] == "" else f"unparseable date/time {raw.iloc[i]!r}"
+        raise InputError(f"{path}: {where[i]}, {label}: {what}")
+    return (parsed - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy()
+
+
+def _numeric(path: Path, frame: pd.DataFrame, column: str, where: tuple[str, ...]) -> np.ndarray:
+    raw = frame[column].str.strip()
+    values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
+    bad = ~np.isfinite(values)
+    if bad.any():
+        i = int(np.argmax(bad))
+        what = "empty value" if raw.iloc[i] == "" else f"not a finite number: {raw.iloc[i]!r}"
+        raise InputError(f"{path}: {where[i]}, column '{column}': {what}")
+    return values
+
+
+def _finish(
+    path: Path,
+    stamps: np.ndarray,
+    where: tuple[str, ...],
+    time_label: str,
+    *,
+    lat=None,
+    lon=None,
+    lat_label: str = "",
+    lon_label: str = "",
+    speed_kmh=None,
+    speed_label: str = "",
+    speed_column: str = "",
+    start_time: str = "",
+    notes: dict | None = None,
+) -> LogRecords:
+    """Common checks: value ranges, time order (exact duplicate records dropped), at least two records."""
+    notes = dict(notes or {})
+    n = stamps.size
+    if n == 0:
+        raise InputError(f"{path}: no records (fixes) found")
+    if lat is not None:
+        for arr, label, lim, what in ((lat, lat_label, 90.0, "latitude"), (lon, lon_label, 180.0, "longitude")):
+            bad = ~np.isfinite(arr) | (np.abs(arr) > lim)
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise InputError(f"{path}: {where[i]}, {label}: {what} {arr[i]:g} outside ±{lim:g}°")
+    if speed_kmh is not None:
+        for bad, what in ((speed_kmh < 0, "negative speed"), (speed_kmh > MAX_SPEED_KMH, "implausible speed")):
+            if bad.any():
+                i = int(np.argmax(bad))
+                limit = f" (> {MAX_SPEED_KMH:g} km/h)" if what.startswith("impl") else ""
+                raise InputError(f"{path}: {where[i]}, {speed_label}: {what} {speed_kmh[i]:g} km/h{limit}")
+    step = np.diff(stamps)
+    if (step < 0).any():
+        i = int(np.argmax(step < 0)) + 1
+        raise InputError(
+            f"{path}: {where[i]}, {time_label}: time goes backwards ({step[i - 1]:+g} s after {where[i - 1]})"
+        )
+    dup = np.concatenate([[False], step == 0])
+    if dup.any():
+        same = np.ones(n, dtype=bool)
+        for arr in (lat, lon, speed_kmh):
+            if arr is not None:
+                same[1:] &= arr[1:] == arr[:-1]
+        conflict = dup & ~same
+        if conflict.any():
+            i = int(np.argmax(conflict))
+            raise InputError(
+                f"{path}: {where[i]}, {time_label}: duplicate time stamp with a different "
+                f"{'position' if lat is not None else 'speed'} than {where[i - 1]} (cannot be repaired)"
+            )
+        keep = ~dup
+        notes["dropped_duplicate_records"] = int(dup.sum())
+        stamps, where = stamps[keep], tuple(w for w, k in zip(where, keep, strict=True) if k)
+        lat = lat[keep] if lat is not None else None
+        lon = lon[keep] if lon is not None else None
+        speed_kmh = speed_kmh[keep] if speed_kmh is not None else None
+    if stamps.size < 2:
+        raise InputError(f"{path}: needs at least two records (fixes) with distinct times, found {stamps.size}")
+    return LogRecords(
+        source=str(path),
+        time_s=stamps - stamps[0],
+        where=where,
+        lat_deg=lat,
+        lon_deg=lon,
+        speed_kmh=speed_kmh,
+        speed_column=speed_column,
+        start_time=start_time,
+        notes=notes,
+    )
+
+
+# --------------------------------------------------------------------------- processing
+@dataclass(frozen=True)
+class FixRepair:
+    """Result of :func:`repair_fixes`: which fixes are kept and what was repaired."""
+
+    keep: np.ndarray  # bool per fix
+    restart: np.ndarray  # bool per fix: a kept fix after a discontinuity (its step distance is not counted)
+    held_fixes: int  # fixes identical to the last kept fix while moving (treated as missing)
+    outages: int  # runs of held fixes (each one outage)
+    longest_gap_s: float  # longest time between consecutive kept fixes (outages and logging gaps)
+    jumps: int  # fixes dropped for an implausible apparent speed
+    stop_fixes: int  # fixes identical to the last kept fix after slowing down (genuine stop)
+    discontinuities: int  # jumps to a position the track then goes on from (a gap in the log)
+    discontinuity_m: float  # the distance of those jumps, not counted
+
+
+def repair_fixes(
+    time_s: np.ndarray,
+    lat_deg: np.ndarray,
+    lon_deg: np.ndarray,
+    *,
+    stop_speed_kmh: float = DEFAULT_STOP_SPEED_KMH,
+    max_jump_speed_kmh: float = DEFAULT_MAX_JUMP_SPEED_KMH,
+) -> FixRepair:
+    """One forward pass: keep or drop each fix against the last kept fix (see the module docstring)."""
+    if not (stop_speed_kmh >= 0 and max_jump_speed_kmh > stop_speed_kmh):
+        raise InputError(
+            f"need 0 ≤ stop_speed_kmh < max_jump_speed_kmh, got {stop_speed_kmh:g} and {max_jump_speed_kmh:g}"
+        )
+    n = time_s.size
+    keep = np.zeros(n, dtype=bool)
+    keep[0] = True
+    restart = np.zeros(n, dtype=bool)
+    skipped_m = 0.0
+    stop_ms, jump_ms = kmh_to_ms(stop_speed_kmh), kmh_to_ms(max_jump_speed_kmh)
+
+    def speed(a: int, b: int) -> float:
+        return float(haversine_m(lat_deg[a], lon_deg[a], lat_deg[b], lon_deg[b])) / (time_s[b] - time_s[a])
+
+    last, v_in = 0, 0.0  # the log starts as if from a stop: identical first fixes are standstill
+    run_start = 0  # first kept fix of the run of identical kept fixes that ends at ``last``
+    held = outages = jumps = stops = 0
+    in_outage = False
+    for i in range(1, n):
+        if lat_deg[i] == lat_deg[last] and lon_deg[i] == lon_deg[last]:
+            if v_in < stop_ms:
+                keep[i], last, v_in, in_outage = True, i, 0.0, False
+                stops += 1
+            else:
+                held += 1
+                outages += not in_outage
+                in_outage = True
+            continue
+        v = speed(last, i)
+        if v > jump_ms:
+            if i + 1 < n and speed(last, i + 1) <= jump_ms and speed(i, i + 1) > jump_ms:
+                jumps += 1  # an isolated outlier: away and straight back
+                continue
+            if run_start < last and speed(run_start, i) <= jump_ms:
+                # the "stop" before an impossible jump was a frozen fix: its fixes become missing
+                reclassified = last - run_start
+                keep[run_start + 1 : last + 1] = False
+                stops -= reclassified
+                held += reclassified
+                outages += 1
+                last = run_start
+                v = speed(last, i)
+            else:
+                # the track goes on from the new position: a gap in the log (fixes lost with their time
+                # stamps); the jump's distance is not counted, as no speed can be assigned to it
+                restart[i] = True
+                skipped_m += float(haversine_m(lat_deg[last], lon_deg[last], lat_deg[i], lon_deg[i]))
+                keep[i], last, run_start, v_in, in_outage = True, i, i, 0.0, False
+                continue
+        keep[i], last, run_start, v_in, in_outage = True, i, i, v, False
+    kept_t = time_s[keep]
+    longest = float(np.max(np.diff(kept_t))) if kept_t.size > 1 else 0.0
+    return FixRepair(keep, restart, held, outages, longest, jumps, stops, int(restart.sum()), skipped_m)
+
+
+def moving_average(values: np.ndarray, window: float) -> np.ndarray:
+    """Centred moving average over ``window`` samples (rounded up to an odd count), ends padded with the end
+    values; ``window`` ≤ 1 returns a copy."""
+    if not (window >= 0 and math.isfinite(window)):
+        raise InputError(f"smoothing window must be a finite number ≥ 0 s, got {window!r}")
+    n = int(math.ceil(window))
+    n += (n % 2 == 0) and n > 0
+    values = np.asarray(values, dtype=float)
+    if n <= 1 or values.size < 2:
+        return values.copy()
+    h = n // 2
+    padded = np.pad(values, h, mode="edge")
+    c = np.concatenate([[0.0], np.cumsum(padded)])
+    return (c[n:] - c[:-n]) / n
+
+
+def dehold(
+    time_s: np.ndarray, speed_kmh: np.ndarray, *, stop_speed_kmh: float = DEFAULT_DEHOLD_STOP_KMH
+) -> tuple[np.ndarray, int]:
+    """Replace sample-and-hold runs by linear interpolation between the first samples of the runs.
+
+    Runs with a value below ``stop_speed_kmh`` keep their last sample as well (a stop stays flat); the last sample
+    of the log is always kept. Returns the de-held speed at ``time_s`` and the number of held samples replaced.
+    """
+    v = np.asarray(speed_kmh, dtype=float)
+    first = np.concatenate([[True], v[1:] != v[:-1]])
+    last = np.concatenate([v[1:] != v[:-1], [True]])
+    knots = first | (last & (v < stop_speed_kmh))
+    knots[-1] = True
+    out = np.interp(time_s, time_s[knots], v[knots])
+    return out, int((~knots).sum())
+
+
+def _grid(time_s: np.ndarray) -> np.ndarray:
+    return np.arange(0.0, math.floor(time_s[-1] + 1e-9) + 1.0)
+
+
+def _trapz_m(time_s: np.ndarray, speed_kmh: np.ndarray) -> float:
+    v = kmh_to_ms(np.asarray(speed_kmh, dtype=float))
+    return float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(time_s)))
+
+
+def _max_accel(time_s: np.ndarray, speed_kmh: np.ndarray) -> float:
+    return float(np.max(np.abs(np.diff(kmh_to_ms(speed_kmh)) / np.diff(time_s))))
+
+
+def _filter_name(smooth_s: float) -> str:
+    n = int(math.ceil(smooth_s))
+    n += (n % 2 == 0) and n > 0
+    return "no smoothing" if n <= 1 else f"centred moving average, {n} samples at 1 Hz (ends padded with the end value)"
+
+
+def _check_processed(
+    records: LogRecords, grid: np.ndarray, speed_kmh: np.ndarray, smooth_s: float, raw_time_s: np.ndarray
+) -> None:
+    """The DESIGN §6 limits on the processed 1 Hz trace, with the source record nearest the failure."""
+    label = f"{records.source}: processed 1 Hz trace ({_filter_name(smooth_s)})"
+
+    def near(t: float) -> str:
+        return records.where[int(np.clip(np.searchsorted(raw_time_s, t), 0, len(records.where) - 1))]
+
+    if (speed_kmh > MAX_SPEED_KMH).any():
+        i = int(np.argmax(speed_kmh > MAX_SPEED_KMH))
+        raise InputError(
+            f"{label}: implausible speed {speed_kmh[i]:.1f} km/h (> {MAX_SPEED_KMH:g} km/h) at t = {grid[i]:g} s "
+            f"(near {near(grid[i])})"
+        )
+    accel = np.abs(np.diff(kmh_to_ms(speed_kmh)))
+    if (accel > MAX_ACCEL_MS2).any():
+        i = int(np.argmax(accel > MAX_ACCEL_MS2))
+        raise InputError(
+            f"{label}: acceleration {accel[i]:.1f} m/s² (> {MAX_ACCEL_MS2:g} m/s²) between t = {grid[i]:g} s and "
+            f"{grid[i + 1]:g} s (near {near(grid[i])}); use a longer smoothing window (smooth_s, --smooth-s)"
+        )
+    validate_trace(label, grid, speed_kmh)  # the cycle validator itself, unchanged
+
+
+def cycle_from_fixes(
+    records: LogRecords,
+    *,
+    name: str | None = None,
+    smooth_s: float = DEFAULT_SMOOTH_S,
+    stop_speed_kmh: float = DEFAULT_STOP_SPEED_KMH,
+    max_jump_speed_kmh: float = DEFAULT_MAX_JUMP_SPEED_KMH,
+) -> DriveCycle:
+    """1 Hz cycle from positions: haversine distance, held-fix/outage/jump repair, distance interpolated to
+    integer seconds, centred-difference speed, then the smoothing filter."""
+    if not records.has_positions:
+        raise InputError(f"{records.source}: the log has no positions (lat/lon)")
+    t, lat, lon = records.time_s, records.lat_deg, records.lon_deg
+    raw_steps = haversine_m(lat[:-1], lon[:-1], lat[1:], lon[1:])
+    rep = repair_fixes(t, lat, lon, stop_speed_kmh=stop_speed_kmh, max_jump_speed_kmh=max_jump_speed_kmh)
+    tk, latk, lonk = t[rep.keep], lat[rep.keep], lon[rep.keep]
+    if tk.size < 2 or tk[-1] < 1.0:
+        raise InputError(f"{records.source}: fewer than two usable fixes at least 1 s apart after outage repair")
+    steps_k = haversine_m(latk[:-1], lonk[:-1], latk[1:], lonk[1:])
+    steps_k[rep.restart[rep.keep][1:]] = 0.0
+    dist_k = np.concatenate([[0.0], np.cumsum(steps_k)])
+    grid = _grid(tk)  # ends at the last kept fix: trailing held fixes carry no information
+    dist = np.interp(grid, tk, dist_k)
+    v_raw_kmh = ms_to_kmh(np.gradient(dist))
+    v_kmh = np.maximum(moving_average(v_raw_kmh, smooth_s), 0.0)
+    _check_processed(records, grid, v_kmh, smooth_s, t)
+    before, after = _trapz_m(grid, v_raw_kmh), _trapz_m(grid, v_kmh)
+    meta = {
+        "method": "gps positions",
+        "source": records.source,
+        "start_time": records.start_time,
+        "n_records": records.n_records,
+        **records.notes,
+        "earth_radius_m": EARTH_RADIUS_M,
+        "distance_formula": "haversine",
+        "stop_speed_kmh": stop_speed_kmh,
+        "max_jump_speed_kmh": max_jump_speed_kmh,
+        "held_fixes": rep.held_fixes,
+        "outages": rep.outages,
+        "longest_gap_s": rep.longest_gap_s,
+        "jumps": rep.jumps,
+        "discontinuities": rep.discontinuities,
+        "discontinuity_m": rep.discontinuity_m,
+        "repaired_outages": rep.outages + rep.jumps,
+        "stop_fixes": rep.stop_fixes,
+        "time_gaps": int(np.sum(np.diff(t) > 1.0 + 1e-9)),
+        "path_length_raw_m": float(raw_steps.sum()),
+        "path_length_m": float(dist_k[-1]),
+        "filter": _filter_name(smooth_s),
+        "smooth_s": float(smooth_s),
+        "distance_before_m": before,
+        "distance_unsmoothed_m": before,
+        "distance_after_m": after,
+        "distance_change_rel": (after - before) / before if before > 0 else 0.0,
+        "smoothing_change_rel": (after - before) / before if before > 0 else 0.0,
+        "max_abs_accel_before_ms2": _max_accel(grid, v_raw_kmh),
+        "max_abs_accel_after_ms2": _max_accel(grid, v_kmh),
+    }
+    return DriveCycle(name or Path(records.source).stem, grid, v_kmh, source=records.source, meta=meta)
+
+
+def cycle_from_speed_log(
+    records: LogRecords,
+    *,
+    name: str | None = None,
+    smooth_s: float = DEFAULT_SMOOTH_S,
+    dehold_runs: bool = True,
+    stop_speed_kmh: float = DEFAULT_DEHOLD_STOP_KMH,
+) -> DriveCycle:
+    """1 Hz cycle from a logged speed: optional de-hold, linear interpolation to integer seconds, smoothing."""
+    if not records.has_speed:
+        raise InputError(f"{records.source}: the log has no speed column ({', '.join(SPEED_COLUMNS)})")
+    t, v_log = records.time_s, records.speed_kmh
+    if t[-1] < 1.0:
+        raise InputError(f"{records.source}: the log spans less than 1 s")
+    v_dh, replaced = dehold(t, v_log, stop_speed_kmh=stop_speed_kmh) if dehold_runs else (v_log, 0)
+    grid = _grid(t)
+    v_grid = np.interp(grid, t, v_dh)
+    v_kmh = np.maximum(moving_average(v_grid, smooth_s), 0.0)
+    _check_processed(records, grid, v_kmh, smooth_s, t)
+    raw = _trapz_m(t, v_log)
+    dh = _trapz_m(t, v_dh)
+    before, unsmoothed, after = _trapz_m(grid, np.interp(grid, t, v_log)), _trapz_m(grid, v_grid), _trapz_m(grid, v_kmh)
+    meta = {
+        "method": f"logged speed (column {records.speed_column!r})",
+        "source": records.source,
+        "start_time": records.start_time,
+        "n_records": records.n_records,
+        **records.notes,
+        "dehold": bool(dehold_runs),
+        "dehold_stop_speed_kmh": stop_speed_kmh,
+        "held_samples_replaced": replaced,
+        "time_gaps": int(np.sum(np.diff(t) > 1.0 + 1e-9)),
+        "longest_gap_s": float(np.max(np.diff(t))),
+        "filter": _filter_name(smooth_s),
+        "smooth_s": float(smooth_s),
+        "distance_logged_m": raw,
+        "distance_dehold_m": dh,
+        "distance_before_m": before,
+        "distance_unsmoothed_m": unsmoothed,
+        "distance_after_m": after,
+        "distance_change_rel": (after - before) / before if before > 0 else 0.0,
+        "smoothing_change_rel": (after - unsmoothed) / unsmoothed if unsmoothed > 0 else 0.0,
+        "max_abs_accel_before_ms2": _max_accel(t, v_log),
+        "max_abs_accel_after_ms2": _max_accel(grid, v_kmh),
+    }
+    return DriveCycle(name or Path(records.source).stem, grid, v_kmh, source=records.source, meta=meta)
+
+
+def log_to_cycle(
+    path: str | Path,
+    *,
+    use: str = "auto",
+    name: str | None = None,
+    smooth_s: float = DEFAULT_SMOOTH_S,
+    stop_speed_kmh: float | None = None,
+    max_jump_speed_kmh: float = DEFAULT_MAX_JUMP_SPEED_KMH,
+    dehold_runs: bool = True,
+    speed_column: str | None = None,
+    date_glitches: str = "drop",
+) -> DriveCycle:
+    """Read a log and turn it into a validated 1 Hz cycle.
+
+    ``use``: ``"gps"`` (positions), ``"speed"`` (a logged speed column) or ``"auto"`` (positions when the log
+    has them, else the speed column). ``stop_speed_kmh`` defaults to 15 km/h for positions (held-fix rule) and
+    0.5 km/h for speed (de-hold stops).
+    """
+    if use not in ("auto", "gps", "speed"):
+        raise InputError(f"use must be 'auto', 'gps' or 'speed', got {use!r}")
+    records = read_log(path, date_glitches=date_glitches, speed_column=speed_column)
+    if use == "speed" or (use == "auto" and not records.has_positions):
+        stop = DEFAULT_DEHOLD_STOP_KMH if stop_speed_kmh is None else stop_speed_kmh
+        return cycle_from_speed_log(records, name=name, smooth_s=smooth_s, dehold_runs=dehold_runs, stop_speed_kmh=stop)
+    stop = DEFAULT_STOP_SPEED_KMH if stop_speed_kmh is None else stop_speed_kmh
+    return cycle_from_fixes(
+        records, name=name, smooth_s=smooth_s, stop_speed_kmh=stop, max_jump_speed_kmh=max_jump_speed_kmh
+    )
