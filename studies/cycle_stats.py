@@ -139,7 +139,7 @@ def _deviation(ours: dict, ref: dict) -> dict:
 
 
 def run(ctx: StudyContext) -> StudyResult:
-    vehicle = Vehicle()
+    vehicle = ctx.vehicle
     paper = paper_values()["cycle_stats"]
     entries = study_cycles(ctx)
     results, rows = {}, []

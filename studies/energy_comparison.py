@@ -10,22 +10,24 @@ urban stand-in followed by the suburban one.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
+
 import numpy as np
 import pandas as pd
 
+from formulations.battery import BatteryPack
+from formulations.config import build_motor_spec
 from formulations.cycle import DriveCycle, load_cycle
 from formulations.data_paths import paper_values
 from formulations.errors import InputError
-from formulations.motor import BASELINE_SPEC, DEFAULT_MOTOR_MODEL, MG1_SPEC, MG2_SPEC, MOTOR_MODELS, make_motor
+from formulations.motor import MOTOR_MODELS, make_motor
 from formulations.planetary import MODE_NAMES, DualMotorPowertrain, SingleMotorPowertrain
-from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PlanetaryDesign
 from formulations.units import rad_s_to_rpm, rpm_to_rad_s
 from formulations.vehicle import Vehicle
 from solvers.simulate import SimulationResult, simulate_dual, simulate_single
 from solvers.strategy import RuleBasedStrategy
 from studies.common import StudyContext, StudyResult, pct_diff
 
-SOC_INIT = 0.9
 TABLE7_CYCLES = ("NEDC", "UDDS", "WLTC", "WLTC_3b")
 REAL_ROAD = ("Zibo_urban", "Zibo_suburban", "Munich_suburban")
 SENSITIVITY_CYCLES = ("NEDC", "UDDS", "WLTC", "Zibo")
@@ -44,18 +46,38 @@ def study_cycles() -> dict[str, DriveCycle]:
     return cycles
 
 
-def powertrains(model: str = DEFAULT_MOTOR_MODEL, design: PlanetaryDesign = PAPER_OPTIMIZED_DESIGN):
-    single = SingleMotorPowertrain(make_motor(BASELINE_SPEC, model))
-    dual = DualMotorPowertrain(make_motor(MG1_SPEC, model), make_motor(MG2_SPEC, model), design.k, design.i1, design.i0)
-    return single, dual
+@dataclass(frozen=True)
+class Setup:
+    """Both cars as configured (ctx.config: the paper's set-up by default)."""
 
+    vehicle: Vehicle
+    single: SingleMotorPowertrain
+    dual: DualMotorPowertrain
+    strategy: RuleBasedStrategy
+    battery: BatteryPack
+    soc_init: float
 
-def compare(cycle: DriveCycle, vehicle: Vehicle, model: str = DEFAULT_MOTOR_MODEL, regen: bool = True):
-    """Simulate both cars on ``cycle``; returns (single result, dual result)."""
-    single, dual = powertrains(model)
-    rs = simulate_single(cycle, vehicle, single, regen=regen, soc_init=SOC_INIT)
-    rd = simulate_dual(cycle, vehicle, dual, RuleBasedStrategy(regen=regen), soc_init=SOC_INIT)
-    return rs, rd
+    @classmethod
+    def from_context(cls, ctx: StudyContext, model: str | None = None, regen: bool | None = None) -> Setup:
+        """The configured cars, optionally with another motor model or regeneration setting."""
+        cfg = ctx.config
+        model = model or cfg.get("motors", "model")
+        spec = {w: build_motor_spec(cfg, w) for w in ("mg1", "mg2", "baseline")}
+        d = ctx.design
+        strategy = ctx.strategy if regen is None else replace(ctx.strategy, regen=regen)
+        return cls(
+            ctx.vehicle,
+            SingleMotorPowertrain(make_motor(spec["baseline"], model), cfg.get("design", "single_i0")),
+            DualMotorPowertrain(make_motor(spec["mg1"], model), make_motor(spec["mg2"], model), d.k, d.i1, d.i0),
+            strategy, ctx.battery, cfg.get("battery", "soc_init"),
+        )
+
+    def compare(self, cycle: DriveCycle) -> tuple[SimulationResult, SimulationResult]:
+        """Simulate both cars on ``cycle``: (single result, dual result)."""
+        rs = simulate_single(cycle, self.vehicle, self.single, regen=self.strategy.regen, battery=self.battery,
+                             soc_init=self.soc_init)
+        rd = simulate_dual(cycle, self.vehicle, self.dual, self.strategy, battery=self.battery, soc_init=self.soc_init)
+        return rs, rd
 
 
 def saving_pct(single_kwh: float, dual_kwh: float) -> float:
@@ -64,14 +86,14 @@ def saving_pct(single_kwh: float, dual_kwh: float) -> float:
 
 
 def run(ctx: StudyContext) -> StudyResult:
-    vehicle = Vehicle()
+    setup = Setup.from_context(ctx)
     paper = paper_values()
     cycles = study_cycles()
     results: dict = {}
     rows = []
     sims: dict[str, tuple[SimulationResult, SimulationResult]] = {}
     for name, cycle in cycles.items():
-        rs, rd = compare(cycle, vehicle)
+        rs, rd = setup.compare(cycle)
         sims[name] = (rs, rd)
         s, d = rs.summary(), rd.summary()
         entry = {
@@ -103,10 +125,10 @@ def run(ctx: StudyContext) -> StudyResult:
         })
     tables = {"table7_energy": pd.DataFrame(rows)}
 
-    sensitivity = sensitivity_table(vehicle, {n: cycles[n] for n in SENSITIVITY_CYCLES if n in cycles})
+    sensitivity = sensitivity_table(ctx, {n: cycles[n] for n in SENSITIVITY_CYCLES if n in cycles})
     tables["energy_sensitivity"] = sensitivity
-    tables.update(figure_tables(vehicle, sims["UDDS"]))
-    tables["fig9_soc_5udds"], fig9 = fig9_table(vehicle, cycles["UDDS"])
+    tables.update(figure_tables(setup, sims["UDDS"]))
+    tables["fig9_soc_5udds"], fig9 = fig9_table(setup, cycles["UDDS"])
     results_also = {
         "energy_sensitivity": sensitivity.to_dict(orient="records"),
         "fig9": fig9,
@@ -130,23 +152,23 @@ def _note(name: str) -> str:
     }.get(name, "")
 
 
-def sensitivity_table(vehicle: Vehicle, cycles: dict[str, DriveCycle]) -> pd.DataFrame:
+def sensitivity_table(ctx: StudyContext, cycles: dict[str, DriveCycle]) -> pd.DataFrame:
     """Saving of the dual-motor car under every motor model, with regeneration on and off."""
     rows = []
     for model in (m for m in MOTOR_MODELS if m != "ideal"):
         for regen in (True, False):
+            setup = Setup.from_context(ctx, model, regen)
             for name, cycle in cycles.items():
-                rs, rd = compare(cycle, vehicle, model, regen)
+                rs, rd = setup.compare(cycle)
                 s, d = rs.energies_kwh()[0], rd.energies_kwh()[0]
                 rows.append({"motor_model": model, "regen": regen, "cycle": name, "single_kwh": s,
                              "dual_kwh": d, "saving_pct": saving_pct(s, d)})
     return pd.DataFrame(rows)
 
 
-def figure_tables(vehicle: Vehicle, udds: tuple[SimulationResult, SimulationResult]) -> dict[str, pd.DataFrame]:
+def figure_tables(setup: Setup, udds: tuple[SimulationResult, SimulationResult]) -> dict[str, pd.DataFrame]:
     """Fig 3 (efficiency maps and envelopes), Fig 6 (UDDS timeline), Figs 7-8 (operating points)."""
-    single, dual = powertrains()
-    motors = {"MG1": dual.mg1, "MG2": dual.mg2, "baseline": single.motor}
+    motors = {"MG1": setup.dual.mg1, "MG2": setup.dual.mg2, "baseline": setup.single.motor}
     maps, envelopes = [], []
     for label, motor in motors.items():
         spec = motor.spec
@@ -184,10 +206,10 @@ def figure_tables(vehicle: Vehicle, udds: tuple[SimulationResult, SimulationResu
     }
 
 
-def fig9_table(vehicle: Vehicle, udds: DriveCycle) -> tuple[pd.DataFrame, dict]:
-    """SOC over 5 × UDDS from 0.9 (Fig. 9), with the paper's final SOCs."""
+def fig9_table(setup: Setup, udds: DriveCycle) -> tuple[pd.DataFrame, dict]:
+    """SOC over 5 × UDDS from the initial SOC (0.9, Fig. 9), with the paper's final SOCs."""
     five = udds.repeated(5)
-    rs, rd = compare(five, vehicle)
+    rs, rd = setup.compare(five)
     table = pd.DataFrame({"time_s": five.time_s, "soc_single": rs.pack.soc[0], "soc_dual": rd.pack.soc[0]})
     ref = paper_values()["fig9"]
     s_kwh, d_kwh = rs.energies_kwh()[0], rd.energies_kwh()[0]

@@ -46,7 +46,7 @@ from formulations.transmission import (
     speed_ratio_kmh_per_rpm,
 )
 from formulations.units import W_PER_KW, rpm_to_rad_s
-from formulations.vehicle import Vehicle, p_max_grade_w, round_up, size_battery
+from formulations.vehicle import p_max_grade_w, round_up, size_battery
 from studies.common import StudyContext, StudyResult, pct_diff
 from studies.cycle_stats import CycleEntry, statistics_of, study_cycles
 
@@ -80,7 +80,7 @@ def peak_power_kw(max_powers_kw: dict[str, float]) -> float:
 
 
 def run(ctx: StudyContext) -> StudyResult:
-    vehicle = Vehicle()
+    vehicle = ctx.vehicle
     paper = paper_values()
     paper_stats, t6 = paper["cycle_stats"], paper["table6"]
     entries = study_cycles(ctx)

@@ -16,8 +16,17 @@ import tempfile
 import time
 from pathlib import Path
 
+from formulations.config import load_config
 from formulations.errors import InputError
-from studies.common import StudyContext, StudyOptions, StudyResult, add_debug_flag, jsonable, run_cli
+from studies.common import (
+    StudyContext,
+    StudyOptions,
+    StudyResult,
+    add_config_flags,
+    add_debug_flag,
+    jsonable,
+    run_cli,
+)
 
 STUDIES: dict[str, str] = {
     "sizing": "studies.sizing",
@@ -43,9 +52,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--only", default=None, help=f"comma-separated studies to run (of: {', '.join(STUDIES)})"
     )
     parser.add_argument("--quick", action="store_true", help="shrink PSO/DP/grid sizes (well under a minute)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of every stochastic step (default 0)")
+    parser.add_argument("--seed", type=int, default=None, help="seed of every stochastic step (default: config, 0)")
     parser.add_argument("--no-pdf", action="store_true", help="write report.tex but do not compile it")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_config_flags(parser)
     add_debug_flag(parser)
     return parser.parse_args(argv)
 
@@ -107,8 +117,10 @@ def write_outputs(out_dir: Path, results: dict[str, StudyResult]) -> list[Path]:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     names = selected_studies(args.only)
-    options = StudyOptions(out_dir=args.out, quick=args.quick, seed=args.seed, progress=not args.no_progress)
-    ctx = StudyContext(options)
+    config = load_config(args.config, args.set + ([f"study.seed={args.seed}"] if args.seed is not None else []))
+    seed = config.get("study", "seed")
+    options = StudyOptions(out_dir=args.out, quick=args.quick, seed=seed, progress=not args.no_progress)
+    ctx = StudyContext(options, config=config)
     started = time.perf_counter()
     # Build into a temporary folder and move into place at the end, so a failed run leaves no
     # partial output behind.

@@ -28,7 +28,7 @@ SOC_WINDOW = 0.9  # zeta_SOC of eq. (12)
 
 
 def run(ctx: StudyContext) -> StudyResult:
-    vehicle = Vehicle()
+    vehicle = ctx.vehicle
     paper = paper_values()
     power = size_power(vehicle, rounding_w=POWER_ROUNDING_KW * W_PER_KW)
     battery = size_battery(vehicle, PACK_VOLTAGE_V, SOC_WINDOW, rounding_ah=CAPACITY_ROUNDING_AH)

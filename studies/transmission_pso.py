@@ -7,7 +7,7 @@ results.json ``transmission``:
   ``optimized`` (our PSO's best; ``None`` until the PSO exists), each with ``k``, ``i1``, ``i0``,
   ``max_speed_kmh`` (speed coupling, both motors at maximum speed: eq. 5 / the right side of 21),
   ``max_grade_pct`` (MG1 mode at MG1's peak torque: eqs 2 and 19) and ``nedc_energy_kwh``
-  (``None`` until the simulation exists);
+  (simulated, ΔSOC × nominal pack energy);
 * ``ratio_bounds``: eq. (15) for the single-motor baseline (Table 1 motor) and the (19)-(20)
   interval of ``i0·(1+k)`` for MG1, each from the closed form and from the two LPs of
   :mod:`formulations.programs.sizing`;
@@ -18,8 +18,10 @@ from __future__ import annotations
 
 import pandas as pd
 
+from formulations.cycle import load_cycle
 from formulations.data_paths import paper_values
 from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
+from formulations.planetary import DualMotorPowertrain
 from formulations.programs.sizing import solve_mg1_ratio_interval, solve_ratio_interval
 from formulations.transmission import (
     K_BOUNDS,
@@ -36,6 +38,7 @@ from formulations.transmission import (
     ratio_bounds,
 )
 from formulations.vehicle import Vehicle
+from solvers.simulate import simulate_dual
 from studies.common import StudyContext, StudyResult, pct_diff
 
 
@@ -50,14 +53,20 @@ def optimized_design(ctx: StudyContext) -> PlanetaryDesign | None:
     return None
 
 
-def nedc_energy_kwh(design: PlanetaryDesign) -> float | None:
-    """NEDC energy of a design (Table 5's last row, ΔSOC × nominal pack energy); ``None`` until
-    solvers.simulate exists."""
-    return None
 # ============================================================================
 
 
-def design_row(design: PlanetaryDesign, vehicle: Vehicle) -> dict:
+def nedc_energies_kwh(ctx: StudyContext, designs: list[PlanetaryDesign]) -> list[float]:
+    """NEDC energy of each design (Table 5's last row): ΔSOC × nominal pack energy from the initial
+    SOC, rule-based strategy with the optimal split, the configured motors and battery; one
+    vectorised simulation for all designs."""
+    powertrain = DualMotorPowertrain.from_designs(ctx.motor("mg1"), ctx.motor("mg2"), designs)
+    result = simulate_dual(load_cycle("NEDC"), ctx.vehicle, powertrain, ctx.strategy, battery=ctx.battery,
+                           soc_init=ctx.config.get("battery", "soc_init"))
+    return [float(e) for e in result.energies_kwh()]
+
+
+def design_row(design: PlanetaryDesign, vehicle: Vehicle, nedc_energy_kwh: float | None) -> dict:
     """Table 5's columns for one design."""
     return {
         "k": design.k,
@@ -65,7 +74,7 @@ def design_row(design: PlanetaryDesign, vehicle: Vehicle) -> dict:
         "i0": design.i0,
         "max_speed_kmh": float(coupled_max_speed_kmh(design.k, design.i1, design.i0, vehicle, MG1_SPEC, MG2_SPEC)),
         "max_grade_pct": float(mg1_max_grade_pct(design.k, design.i0, vehicle, MG1_SPEC)),
-        "nedc_energy_kwh": nedc_energy_kwh(design),
+        "nedc_energy_kwh": nedc_energy_kwh,
     }
 
 
@@ -86,12 +95,14 @@ def constraint_row(design: PlanetaryDesign, vehicle: Vehicle) -> dict:
 
 
 def run(ctx: StudyContext) -> StudyResult:
-    vehicle = Vehicle()
+    vehicle = ctx.vehicle
     t5 = paper_values()["table5"]
     designs = {"primary": PRIMARY_DESIGN, "paper_optimized": PAPER_OPTIMIZED_DESIGN}
     ours = optimized_design(ctx)
-    results = {name: design_row(d, vehicle) for name, d in designs.items()}
-    results["optimized"] = design_row(ours, vehicle) if ours is not None else None
+    all_designs = designs | ({"optimized": ours} if ours is not None else {})
+    energies = dict(zip(all_designs, nedc_energies_kwh(ctx, list(all_designs.values())), strict=True))
+    results = {name: design_row(d, vehicle, energies[name]) for name, d in all_designs.items()}
+    results.setdefault("optimized", None)
 
     base_low, base_high = ratio_bounds(vehicle, BASELINE_SPEC.max_torque_nm, BASELINE_SPEC.max_speed_rpm)
     prog_low, prog_high = solve_ratio_interval(vehicle, BASELINE_SPEC.max_torque_nm, BASELINE_SPEC.max_speed_rpm)
@@ -107,7 +118,6 @@ def run(ctx: StudyContext) -> StudyResult:
         },
         "k_bounds": list(K_BOUNDS),
     }
-    all_designs = designs | ({"optimized": ours} if ours is not None else {})
     results["constraints"] = {name: constraint_row(d, vehicle) for name, d in all_designs.items()}
     results["paper"] = {k: t5[k] for k in ("primary", "optimized", "improvement_pct")}
 
@@ -157,5 +167,6 @@ _NOTES = {
     "the paper's -5.6 % is 136/144 of its rounded values",
     "max_grade_pct": "MG1 mode at MG1's 145 N m through i0(1+k), without aero (as in eq. 19); "
     "the paper's 5.7 % is 37/35 of its rounded values",
-    "nedc_energy_kwh": "needs solvers.simulate (not built yet); the paper prints the 7.1 % reduction as positive",
+    "nedc_energy_kwh": "ΔSOC × 360 V × 145 Ah from SOC 0.9, rule-based modes with the optimal split; "
+    "the paper prints its 7.1 % reduction as positive",
 }

@@ -19,7 +19,9 @@ def test_contract_keys(result):
     assert "optimized" in r  # None until the PSO is built
     assert (r["primary"]["k"], r["primary"]["i1"], r["primary"]["i0"]) == (2.6, 1.9, 3.7)
     assert (r["paper_optimized"]["k"], r["paper_optimized"]["i1"], r["paper_optimized"]["i0"]) == (2.4, 1.8, 4.1)
-    assert r["primary"]["nedc_energy_kwh"] is None  # no simulation yet
+    # NEDC energy (ΔSOC × 360 V × 145 Ah) of a 1750 kg car over 11.0 km: 90-250 Wh/km is plausible
+    for name in ("primary", "paper_optimized"):
+        assert 0.09 * 11.013 < r[name]["nedc_energy_kwh"] < 0.25 * 11.013
     assert "table5_transmission" in result.tables
 
 
