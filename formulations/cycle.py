@@ -190,7 +190,8 @@ def cycle_path(name: str) -> Path:
 
 
 def load_cycle(name_or_path: str | Path, name: str | None = None) -> DriveCycle:
-    """Load a shipped cycle by name or any ``time_s,speed_kmh[,grade_pct]`` CSV file, validated
+    """Load a shipped cycle by name, any ``time_s,speed_kmh[,grade_pct]`` CSV file, or a GPS log
+    (GPX, or CSV with time and lat/lon: through :func:`formulations.gps.log_to_cycle`), validated
     (DESIGN §6). Errors name the file, the line and the column."""
     text = str(name_or_path)
     path = Path(text)
@@ -203,7 +204,22 @@ def load_cycle(name_or_path: str | Path, name: str | None = None) -> DriveCycle:
         canonical = next((k for k in SHIPPED_CYCLES if k.lower() == text.lower()), text)
         path = cycle_path(text)
         name = name or canonical
+    if _is_position_log(path):
+        from formulations.gps import log_to_cycle  # GPS logs go through the log pipeline
+
+        return log_to_cycle(path, name=name or path.stem)
     return read_cycle_csv(path, name=name)
+
+
+def _is_position_log(path: Path) -> bool:
+    """GPX/JSON logs, and CSV files without the ``time_s,speed_kmh`` header of a cycle."""
+    if path.suffix.lower() in (".gpx", ".json"):
+        return True
+    if path.suffix.lower() != ".csv" or not path.is_file():
+        return False
+    with path.open(encoding="utf-8", errors="replace") as fh:
+        header = {c.strip().lower() for c in fh.readline().split(",")}
+    return not set(REQUIRED_COLUMNS) <= header and bool(header & {"lat", "latitude", "lon", "longitude", "lng"})
 
 
 def read_cycle_csv(path: str | Path, name: str | None = None) -> DriveCycle:

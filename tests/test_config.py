@@ -1,0 +1,88 @@
+"""TOML configuration: defaults reproduce the paper's set-up; every problem names file, key, range."""
+
+import pytest
+
+from formulations.config import (
+    SCHEMA,
+    build_battery,
+    build_design,
+    build_motor_spec,
+    build_strategy,
+    build_vehicle,
+    load_config,
+)
+from formulations.errors import InputError
+from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
+from formulations.transmission import PAPER_OPTIMIZED_DESIGN
+from formulations.vehicle import Vehicle
+from solvers.strategy import RuleBasedStrategy
+
+
+def test_defaults_are_the_papers_setup():
+    cfg = load_config()
+    assert build_vehicle(cfg) == Vehicle()
+    for which, spec in (("mg1", MG1_SPEC), ("mg2", MG2_SPEC), ("baseline", BASELINE_SPEC)):
+        assert build_motor_spec(cfg, which) == spec
+    assert build_strategy(cfg) == RuleBasedStrategy()
+    assert build_design(cfg) == PAPER_OPTIMIZED_DESIGN
+    pack = build_battery(cfg)
+    assert (pack.n_series, pack.capacity_ah, pack.nominal_voltage_v) == (98, 145.0, 360.0)
+
+
+def test_user_file_and_set_override_in_order(tmp_path):
+    f = tmp_path / "car.toml"
+    f.write_text("[vehicle]\nmass_kg = 1500\n[motors]\nmodel = 'map-pm25'\n")
+    cfg = load_config([f], ["vehicle.mass_kg=1400"])
+    assert build_vehicle(cfg).mass_kg == 1400.0
+    assert cfg.get("motors", "model") == "map-pm25"
+    assert cfg.sources["vehicle"]["mass_kg"] == "--set vehicle.mass_kg"
+
+
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        ("[vehicle]\nmass_kg = -1\n", r"car\.toml: \[vehicle\] mass_kg: must be a number in \(0, inf\), got -1"),
+        ("[vehicle]\nmass = 1\n", r"car\.toml: \[vehicle\] unknown key 'mass'; known: .*mass_kg"),
+        ("[vehicles]\nmass_kg = 1\n", r"car\.toml: unknown section \[vehicles\]"),
+        ("[vehicle]\nmass_kg = 'heavy'\n", r"\[vehicle\] mass_kg: must be a number"),
+        ("[strategy]\nregen = 1\n", r"\[strategy\] regen: must be true or false, got 1"),
+        ("[strategy]\nsplit = 'newton'\n", r"\[strategy\] split: must be one of grid, casadi, cvxpy"),
+        ("[design]\nk = 5.0\n", r"\[design\] k: must be a number in \[1\.5, 4\], got 5\.0"),
+        ("[study]\npso_population = 10.5\n", r"\[study\] pso_population: must be an integer"),
+        ("[vehicle]\naccel_targets = [[50, -1]]\n", r"accel_targets: must be a list of \[speed_kmh, time_s\]"),
+        ("[battery]\nsoc_init = 1.5\n", r"\[battery\] soc_init: must be a number in \(0, 1\]"),
+        ("mass_kg = 1\n", r"key 'mass_kg' must be inside a section"),
+        ("[vehicle\n", r"car\.toml: not valid TOML"),
+        ("[motors.mg1]\npeak_power_kw = 10\n", r"\[motors\.mg1\] motor MG1: peak power/torque must be ≥ rated"),
+    ],
+)
+def test_bad_config_names_file_key_and_range(tmp_path, text, pattern):
+    f = tmp_path / "car.toml"
+    f.write_text(text)
+    with pytest.raises(InputError, match=pattern):
+        cfg = load_config([f])
+        build_motor_spec(cfg, "mg1")
+
+
+def test_missing_file_and_bad_set():
+    with pytest.raises(InputError, match="config file not found"):
+        load_config(["/nonexistent/car.toml"])
+    with pytest.raises(InputError, match="expected section.key=value"):
+        load_config(overrides=["mass_kg=3"])
+
+
+def test_missing_required_key_is_reported(monkeypatch, tmp_path):
+    import formulations.config as config
+
+    (tmp_path / "vehicle.toml").write_text("[vehicle]\nmass_kg = 1750\n")
+    for name in config.DEFAULT_FILES[1:]:
+        (tmp_path / name).write_text((config.CONFIG_DIR / name).read_text())
+    monkeypatch.setattr(config, "CONFIG_DIR", tmp_path)
+    with pytest.raises(InputError, match=r"\[vehicle\] is missing required key\(s\) frontal_area_m2"):
+        load_config()
+
+
+def test_every_schema_key_has_a_default():
+    cfg = load_config()
+    for section, keys in SCHEMA.items():
+        assert set(keys) == set(cfg.values[section]), section
