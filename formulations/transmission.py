@@ -101,7 +101,7 @@ def coupled_max_speed_kmh(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC
 
     ``u = 0.377·r·(n1/(1+k) + k·n2/(i1·(1+k)))/i0`` — the right-hand side of (21) solved for u.
     """
-    k, i1, i0 = (np.asarray(x, dtype=float) for x in (k, i1, i0))
+    k, i1, i0 = _as_arrays(k, i1, i0)
     carrier_rpm = mg1.max_speed_rpm / (1 + k) + k * mg2.max_speed_rpm / (i1 * (1 + k))
     return 0.377 * carrier_rpm * vehicle.wheel_radius_m / i0
 
@@ -111,14 +111,31 @@ def constraint_values(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg
 
     (19) grade: ``min_ratio − i0·(1+k) ≤ 0``; (20) adhesion: ``i0·(1+k) − max_ratio ≤ 0``;
     (21) top speed: ``u_max − coupled_max_speed ≤ 0``.
+    Symbolic (CasADi) k, i1, i0 pass through: the result is then the column ``vertcat(g19, g20, g21)``.
     """
-    k, i1, i0 = (np.asarray(x, dtype=float) for x in (k, i1, i0))
+    k, i1, i0 = _as_arrays(k, i1, i0)
     total = i0 * (1 + k)
     lo, hi = min_mg1_ratio(vehicle, mg1), max_mg1_ratio(vehicle, mg1)
     g19 = (lo - total) / lo
     g20 = (total - hi) / hi
     g21 = (vehicle.max_speed_kmh - coupled_max_speed_kmh(k, i1, i0, vehicle, mg1, mg2)) / vehicle.max_speed_kmh
+    if _is_symbolic(g19):
+        import casadi  # only reached with CasADi arguments
+
+        return casadi.vertcat(g19, g20, g21)
     return np.stack([g19, g20, g21], axis=-1)
+
+
+def _is_symbolic(x) -> bool:
+    """True for CasADi expressions (SX/MX/DM), which the constraint functions pass through unchanged."""
+    return type(x).__module__.split(".")[0] == "casadi"
+
+
+def _as_arrays(*values):
+    """numpy float arrays, or the values unchanged when any is a CasADi expression (one body, two algebras)."""
+    if any(_is_symbolic(v) for v in values):
+        return values
+    return tuple(np.asarray(v, dtype=float) for v in values)
 
 
 def is_feasible(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC, tol: float = 1e-12):
@@ -136,9 +153,10 @@ def grade_from_force(vehicle: Vehicle, force_n):
 
 
 def mg1_max_grade_pct(k, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC):
-    """Maximum grade in MG1 mode (the highest-torque mode, eq. 2), %: Table 5's climbing grade.
+    """Maximum grade in MG1 mode at MG1's stall torque (eq. 2), %: Table 5's climbing grade.
 
-    Speed coupling cannot exceed it: its carrier torque is capped by MG1's share (eq. 6)."""
+    Speed coupling cannot exceed it (its carrier torque is capped by MG1's share, eq. 6); MG2 mode
+    can when ``i1/k > T_MG1,max/T_MG2,max`` — :mod:`solvers.performance` takes the best mode."""
     force = mg1.max_torque_nm * (1 + np.asarray(k, float)) * np.asarray(i0, float) / _traction_per_torque(vehicle)
     return grade_from_force(vehicle, force)
 

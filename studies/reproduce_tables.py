@@ -18,6 +18,8 @@ from pathlib import Path
 
 from formulations.config import load_config
 from formulations.errors import InputError
+from report.build import build as build_report
+from report.compile import ReportBuildError
 from studies.common import (
     StudyContext,
     StudyOptions,
@@ -95,12 +97,15 @@ def run_studies(ctx: StudyContext, names: list[str], log=print) -> dict[str, Stu
     return ctx.results
 
 
-def write_outputs(out_dir: Path, results: dict[str, StudyResult]) -> list[Path]:
-    """Write results.json and tables/*.csv; returns the files written."""
+def write_outputs(out_dir: Path, results: dict[str, StudyResult], run_info: dict | None = None) -> list[Path]:
+    """Write results.json (the studies' keys, their ``also`` keys and ``run``) and tables/*.csv;
+    returns the files written."""
     tables_dir = out_dir / "tables"
     tables_dir.mkdir(parents=True, exist_ok=True)
     written = []
     payload = {name: jsonable(r.results) for name, r in results.items()}
+    if run_info is not None:
+        payload["run"] = jsonable(run_info)
     for r in results.values():
         payload.update({key: jsonable(value) for key, value in r.also.items()})
     path = out_dir / "results.json"
@@ -122,41 +127,43 @@ def main(argv: list[str] | None = None) -> int:
     options = StudyOptions(out_dir=args.out, quick=args.quick, seed=seed, progress=not args.no_progress)
     ctx = StudyContext(options, config=config)
     started = time.perf_counter()
-    # Build into a temporary folder and move into place at the end, so a failed run leaves no
-    # partial output behind.
+    log = lambda s: print(s, file=sys.stderr)  # noqa: E731
+    # Build into a temporary folder and move it into place at the end, so that a failed study leaves
+    # no partial output behind. A failed LaTeX run still delivers the .tex and its log.
     args.out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".reproduce-", dir=args.out.parent))
+    report_error = None
     try:
         ctx.options.out_dir = staging
-        results = run_studies(ctx, names, log=lambda s: print(s, file=sys.stderr))
-        written = write_outputs(staging, results)
-        report = _report_module()
-        if report is not None:
-            written += report.build(staging, pdf=not args.no_pdf, log=lambda s: print(s, file=sys.stderr))
-        args.out.mkdir(parents=True, exist_ok=True)
-        for item in staging.iterdir():
-            target = args.out / item.name
-            if target.is_dir():
-                shutil.rmtree(target)
-            elif target.exists():
-                target.unlink()
-            shutil.move(str(item), target)
+        results = run_studies(ctx, names, log=log)
+        run_info = {"quick": args.quick, "seed": seed, "studies": list(results), "config_files": args.config}
+        written = write_outputs(staging, results, run_info)
+        try:
+            written += build_report(staging, pdf=not args.no_pdf, log=log)
+        except ReportBuildError as exc:
+            report_error = exc
+        _move_into(staging, args.out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     print(f"wrote {len(written)} files to {args.out}/ in {time.perf_counter() - started:.1f} s")
     for r in results.values():
         for line in r.summary:
             print(f"  {r.name}: {line}")
+    if report_error is not None:
+        print(f"error: report: {report_error} (report.tex and its log are in {args.out}/)", file=sys.stderr)
+        return 1
     return 0
 
 
-def _report_module():
-    try:
-        return importlib.import_module("report.build")
-    except ModuleNotFoundError as exc:
-        if exc.name == "report.build":
-            return None
-        raise
+def _move_into(staging: Path, out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    for item in staging.iterdir():
+        target = out / item.name
+        if target.is_dir():
+            shutil.rmtree(target)
+        elif target.exists():
+            target.unlink()
+        shutil.move(str(item), target)
 
 
 if __name__ == "__main__":

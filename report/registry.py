@@ -1,0 +1,318 @@
+"""What the report knows about the studies' outputs: sections, tables (CSV stem -> caption, columns,
+number formats) and figures (CSV stem -> section, caption).
+
+A table that is not registered here is rendered generically in the appendix. A registered table's
+columns that are missing from its CSV are skipped; CSV columns that are neither shown, turned into
+notes nor hidden are appended generically, so nothing a study adds is lost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from report.latex import Latex
+
+L = Latex
+
+
+@dataclass(frozen=True)
+class Column:
+    """One table column: CSV column ``src``, LaTeX ``header``, number format (see
+    :func:`report.latex.fmt_number`; ``text`` for strings) and an optional spanning ``group``."""
+
+    src: str
+    header: Latex
+    fmt: str = "auto"
+    group: Latex = L("")
+    align: str = ""  # l/r/c; default: l for text, r for numbers
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """How to render ``tables/<stem>.csv``."""
+
+    stem: str
+    section: str
+    caption: Latex
+    columns: tuple[Column, ...] | None = None  # None: every column, generic formats
+    notes: tuple[tuple[str, str], ...] = ()  # (column, prefix): text that goes to notes below the table
+    hidden: tuple[str, ...] = ()  # columns not shown
+    group_by: str | None = None  # a column whose changes start a labelled block of rows
+    label_col: str | None = None  # the row label (first column by default)
+    row_filter: str | None = None  # keep only rows where this column is non-empty/true (if it exists)
+    table: bool = True  # False: the data is shown as a figure only
+    max_rows: int = 40
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    """A figure drawn from ``tables/<stem>.csv`` by ``report.figures.<builder>``."""
+
+    stem: str
+    section: str
+    builder: str
+    caption: Latex
+    width: str = r"\linewidth"
+    also: tuple[str, ...] = ()  # other CSV stems the builder may use when present
+
+
+@dataclass(frozen=True)
+class Section:
+    """A report section: shown when any of its tables/figures exist or ``results.json`` has a key of
+    ``studies``."""
+
+    key: str
+    title: Latex
+    studies: tuple[str, ...]
+    intro: Latex = L("")
+    run_name: str = ""  # the ``--only`` name of the study that fills it
+
+
+SECTIONS: tuple[Section, ...] = (
+    Section("sizing", L("Vehicle and primary sizing"), ("sizing",), L(
+        r"The target vehicle of the paper's Table~1 and the demand power and battery of its "
+        r"section~3.1 (eqs.~7--12): closed forms beside the convex programs and the paper's numbers."),
+        "sizing"),
+    Section("cycle_stats", L("Driving-cycle and real-road statistics"), ("cycle_stats",), L(
+        r"Statistics of the typical driving cycles (Table~3) and of the real-road traces (Table~4) in "
+        r"the paper's speed and power bands. $\Delta$ is ours minus the paper's (pp: percentage points)."),
+        "cycle_stats"),
+    Section("motor_matching", L("Motor matching"), ("motor_matching",), L(
+        r"MG1 and MG2 matched to the cycle statistics (section~3.2.3, eqs.~13--14): the rows of the "
+        r"paper's Table~6 that the matching rules determine."), "motor_matching"),
+    Section("transmission", L("Transmission design and PSO"), ("transmission",), L(
+        r"The planetary parameter $k$, the fixed gear $i_1$ and the final drive $i_0$ (section~3.3, "
+        r"constraints 19--21; Table~5)."), "transmission"),
+    Section("energy_comparison", L("Single-motor versus dual-motor energy"), (
+        "energy_comparison", "energy_sensitivity", "fig9"), L(
+        r"Energy from SOC 0.9, the paper's way ($\Delta$SOC $\times$ 360~V $\times$ 145~Ah), for the "
+        r"Table~1 single-motor car and the Table~6 dual-motor car (section~5, Table~7, Figs.~3 and 6--9)."),
+        "energy_comparison"),
+    Section("relaxation", L("Lower bound from a relaxation"), ("relaxation",), L(
+        r"A relaxation of the control problem gives a lower bound on the energy of any controller; the "
+        r"gap shows how far the rule-based strategy is from it."), "relaxation"),
+    Section("pso_vs_dp", L("PSO and rule-based control against exact benchmarks"), ("pso_vs_dp",), L(
+        r"Design level: the PSO's best $(k, i_1, i_0)$ against an exhaustive design grid. Control "
+        r"level: the rule-based strategy with the optimal split against dynamic programming."),
+        "pso_vs_dp"),
+    Section("performance", L("Driving performance"), ("performance",), L(
+        r"Acceleration, top speed and gradeability of the single-motor car and the dual-motor designs."),
+        "performance"),
+    Section("pareto", L("Energy--acceleration trade-off"), ("pareto",), L(
+        r"Designs $(k, i_1, i_0)$ that no other design beats in both energy and 0--100~km/h time."),
+        "pareto"),
+)
+SECTION_KEYS = tuple(s.key for s in SECTIONS)
+
+_DEV = L(r"$\Delta$")
+_SPEED = L("Average speed [km/h]")
+_BAND = L(r"Share in speed band [\%]")
+_PMAX = L("Maximum power [kW]")
+_PBAND = L(r"Share in power band [\%]")
+
+
+def _cycle_columns() -> tuple[Column, ...]:
+    return (
+        Column("cycle", L("Cycle"), "text"),
+        Column("avg_speed_kmh", L("ours"), ".2f", _SPEED),
+        Column("paper_avg_speed_kmh", L("paper"), ".1f", _SPEED),
+        Column("avg_speed_dev_kmh", _DEV, "+.2f", _SPEED),
+        Column("band_kmh", L("band"), "text", _BAND, "c"),
+        Column("band_share_pct", L("ours"), ".2f", _BAND),
+        Column("paper_band_share_pct", L("paper"), ".2f", _BAND),
+        Column("band_share_dev_pp", L(r"$\Delta$ pp"), "+.2f", _BAND),
+        Column("max_power_kw", L("ours"), ".1f", _PMAX),
+        Column("paper_max_power_kw", L("paper"), ".1f", _PMAX),
+        Column("max_power_dev_pct", L(r"$\Delta$ \%"), "+.1f", _PMAX),
+        Column("power_band_kw", L("band"), "text", _PBAND, "c"),
+        Column("power_share_pct", L("ours"), ".2f", _PBAND),
+        Column("paper_power_share_pct", L("paper"), ".2f", _PBAND),
+        Column("power_share_dev_pp", L(r"$\Delta$ pp"), "+.2f", _PBAND),
+    )
+
+
+_SINGLE = L("Single motor")
+_DUAL = L("Dual motor")
+_SAVE = L(r"Saving [\%]")
+
+TABLES: dict[str, TableSpec] = {s.stem: s for s in (
+    TableSpec(
+        "table1_vehicle", "sizing",
+        L(r"Table~1 of the paper: target vehicle parameters and performance indicators, as used by the "
+          r"model."),
+        (Column("item", L("Item"), "text"), Column("unit", L("Unit"), "text"),
+         Column("paper", L("Paper"), "sig4"), Column("ours", L("Ours"), "sig4"),
+         Column("matches", L("Equal"), "text", align="c")),
+        hidden=("key", "source"),
+    ),
+    TableSpec(
+        "sizing", "sizing",
+        L(r"Section~3.1: demand power (eqs.~7--10) and battery (eqs.~11--12). Closed form, the CVXPY "
+          r"program, the paper's value and the deviation of the closed form from it."),
+        (Column("quantity", L("Quantity"), "text"), Column("equation", L("Eq."), "text", align="c"),
+         Column("unit", L("Unit"), "text"), Column("closed_form", L("Closed form"), ".2f"),
+         Column("program", L("Program"), ".2f"), Column("paper", L("Paper"), "sig4"),
+         Column("deviation_from_paper_pct", L(r"$\Delta$ [\%]"), "+.2f"),
+         Column("program_minus_closed_rel", L("Program/closed $-$ 1"), "+sci2")),
+        notes=(("note", ""),),
+    ),
+    TableSpec(
+        "table3_cycle_stats", "cycle_stats",
+        L(r"Table~3 of the paper: statistics of the typical driving cycles, ours beside the paper's. "
+          r"Bands are the paper's; shares count all 1~Hz samples, standstill included."),
+        _cycle_columns(), notes=(("data", "data: "), ("note", "")),
+        hidden=("group", "compared_with", "duration_s", "distance_km"), group_by="group",
+    ),
+    TableSpec(
+        "table4_real_road_stats", "cycle_stats",
+        L(r"Table~4 of the paper: real-road statistics. The Zibo traces are not public; the rows are "
+          r"computed from public stand-ins (see the notes) and compared with the paper's Zibo values."),
+        _cycle_columns(), notes=(("compared_with", "compared with the paper's "), ("data", "data: "),
+                                 ("note", "")),
+        hidden=("group", "duration_s", "distance_km"), group_by="group",
+    ),
+    TableSpec(
+        "table6_parameters", "motor_matching",
+        L(r"Table~6 of the paper: final vehicle parameters. Ours at the paper's optimised ratios and, where "
+          r"the row depends on them, at the primary ratios; $\Delta$ of ours (optimised ratios) from the paper."),
+        (Column("item", L("Item"), "text"), Column("unit", L("Unit"), "text"),
+         Column("paper", L("Paper"), "sig4"), Column("ours", L("Ours"), ".1f"),
+         Column("ours_primary_ratios", L("Ours, primary ratios"), ".1f"),
+         Column("deviation_pct", L(r"$\Delta$ [\%]"), "+.1f")),
+        notes=(("source", ""), ("note", "")),
+    ),
+    TableSpec(
+        "table5_transmission", "transmission",
+        L(r"Table~5 of the paper: the primary and the optimised transmission designs. ``Ours'' evaluates the "
+          r"paper's designs with our model; ``our PSO'' is our optimiser's design."),
+        (Column("item", L("Item"), "text"), Column("unit", L("Unit"), "text"),
+         Column("paper_primary", L("paper"), "sig4", L("Primary")),
+         Column("ours_primary", L("ours"), "sig4", L("Primary")),
+         Column("paper_optimized", L("paper"), "sig4", L("Optimised")),
+         Column("ours_paper_optimized", L("ours"), "sig4", L("Optimised")),
+         Column("ours_pso", L("Our PSO"), "sig4"),
+         Column("paper_improvement_pct", L("paper"), "+.1f", L(r"Change [\%]")),
+         Column("ours_change_pct", L("ours"), "+.1f", L(r"Change [\%]"))),
+        notes=(("note", ""),),
+    ),
+    TableSpec(
+        "table7_energy", "energy_comparison",
+        L(r"Table~7 of the paper: final SOC and energy (from SOC 0.9; $\Delta$SOC $\times$ nominal pack "
+          r"energy) of the single- and dual-motor cars, and the dual-motor saving."),
+        (Column("cycle", L("Cycle"), "text"),
+         Column("single_final_soc", L("SOC ours"), ".4f", _SINGLE),
+         Column("single_final_soc_paper", L("paper"), ".4f", _SINGLE),
+         Column("single_kwh", L("kWh ours"), ".3f", _SINGLE),
+         Column("single_kwh_paper", L("paper"), ".2f", _SINGLE),
+         Column("single_kwh_deviation_pct", L(r"$\Delta$ \%"), "+.1f", _SINGLE),
+         Column("dual_final_soc", L("SOC ours"), ".4f", _DUAL),
+         Column("dual_final_soc_paper", L("paper"), ".4f", _DUAL),
+         Column("dual_kwh", L("kWh ours"), ".3f", _DUAL),
+         Column("dual_kwh_paper", L("paper"), ".2f", _DUAL),
+         Column("dual_kwh_deviation_pct", L(r"$\Delta$ \%"), "+.1f", _DUAL),
+         Column("saving_pct", L("ours"), ".1f", _SAVE),
+         Column("saving_pct_paper", L("paper"), ".1f", _SAVE)),
+        notes=(("note", ""),),
+    ),
+    TableSpec(
+        "energy_sensitivity", "energy_comparison",
+        L(r"Sensitivity of the energies and the dual-motor saving to the motor model (the row groups: "
+          r"\texttt{param-} parametric loss model fitted to a donor map, \texttt{map-} the donor map scaled) and to "
+          r"regenerative braking (the paper is silent on both)."),
+        (Column("regen", L("Regeneration"), "text", align="c"),
+         Column("cycle", L("Cycle"), "text"), Column("single_kwh", L("Single [kWh]"), ".3f"),
+         Column("dual_kwh", L("Dual [kWh]"), ".3f"), Column("saving_pct", L(r"Saving [\%]"), ".1f")),
+        notes=(("note", ""),), group_by="motor_model", max_rows=100,
+    ),
+    TableSpec("relaxation", "relaxation", L(
+        r"Lower bound of the energy from the relaxation beside the rule-based controller, per cycle.")),
+    TableSpec(
+        "pso_vs_dp", "pso_vs_dp",
+        L(r"PSO against the exhaustive design grid (design level), the rule-based controller against dynamic "
+          r"programming (control level), and the joint bounds. Gap: candidate over reference, \%."),
+        (Column("item", L("Item"), "text"), Column("cycle", L("Cycle"), "text"),
+         Column("candidate", L("Candidate"), "sig4"), Column("reference", L("Reference"), "sig4"),
+         Column("gap_pct", L(r"Gap [\%]"), "+.2f"), Column("unit", L("Unit"), "text")),
+        notes=(("note", ""),), group_by="level",
+    ),
+    TableSpec("pso_convergence", "transmission", L("PSO convergence."), table=False),
+    TableSpec("performance", "performance", L(
+        r"Driving performance of the single-motor car and the dual-motor designs against the targets of the "
+        r"paper's Table~1."),
+        (Column("item", L("Item"), "text"), Column("unit", L("Unit"), "text"),
+         Column("target", L("Target"), "sig4"), Column("sense", L("Sense"), "text"),
+         Column("single", L("value"), ".2f", L("Single motor")), Column("single_meets", L("met"), "text",
+                                                                       L("Single motor"), "c"),
+         Column("dual_primary", L("value"), ".2f", L("Dual, primary")),
+         Column("dual_primary_meets", L("met"), "text", L("Dual, primary"), "c"),
+         Column("dual_optimized", L("value"), ".2f", L("Dual, optimised")),
+         Column("dual_optimized_meets", L("met"), "text", L("Dual, optimised"), "c")),
+        hidden=("key",),
+    ),
+    TableSpec("pareto", "pareto", L(
+        r"The energy--acceleration front and the named designs (energy: the sum over the study's cycles)."),
+        (Column("label", L("Design"), "text"), Column("k", L("$k$"), ".2f"), Column("i1", L("$i_1$"), ".2f"),
+         Column("i0", L("$i_0$"), ".2f"), Column("energy_kwh", L("Energy [kWh]"), ".3f"),
+         Column("accel_0_100_s", L("0--100 km/h [s]"), ".2f"))),
+)}
+
+FIGURES: dict[str, FigureSpec] = {f.stem: f for f in (
+    FigureSpec("fig3_efficiency_maps", "energy_comparison", "efficiency_maps", L(
+        r"Efficiency maps (cf.\ the paper's Fig.~3) of MG1, MG2 and the single-motor baseline, with the "
+        r"peak-torque envelopes, as given by the motor model used."), also=("fig3_envelopes",)),
+    FigureSpec("fig6_udds", "energy_comparison", "udds_trace", L(
+        r"UDDS with the dual-motor car (cf.\ the paper's Fig.~6): speed with the active mode, the mode "
+        r"timeline, motor speeds and motor torques.")),
+    FigureSpec("fig7_8_operating_points", "energy_comparison", "operating_points", L(
+        r"Motor operating points on UDDS over the efficiency maps (cf.\ the paper's Figs.~7 and~8): the "
+        r"single-motor baseline (left) and MG1, MG2 of the dual-motor car."),
+        also=("fig3_efficiency_maps", "fig3_envelopes")),
+    FigureSpec("fig9_soc_5udds", "energy_comparison", "soc_trace", L(
+        r"Battery SOC over five UDDS cycles from 0.9 (cf.\ the paper's Fig.~9; crosses: the paper's final "
+        r"SOCs where results.json carries them)."), width=r"0.75\linewidth"),
+    FigureSpec("forward_udds", "performance", "speed_tracking", L(
+        r"UDDS driven by the forward model (a driver model following the trace): target and actual speed, "
+        r"and their difference."), width=r"0.8\linewidth"),
+    FigureSpec("pso_convergence", "transmission", "convergence", L(
+        r"Convergence of the PSO: the best energy found so far over the iterations."), width=r"0.6\linewidth"),
+    FigureSpec("pareto", "pareto", "pareto_front", L(
+        r"Energy against 0--100~km/h time of the designs on the front (colour: $k$); the named designs are "
+        r"circled."),
+        width=r"0.75\linewidth"),
+)}
+
+# CSV stems that are figure data only (not tables): not rendered in the appendix either.
+FIGURE_ONLY: frozenset[str] = frozenset({"fig3_envelopes"} | {s for s in FIGURES if s not in TABLES})
+
+
+@dataclass(frozen=True)
+class Source:
+    """One data source of the provenance section."""
+
+    name: str
+    what: str
+    licence: str
+
+
+STATIC_PROVENANCE: tuple[Source, ...] = (
+    Source("ADVISOR 2003 (NREL)", "drive cycles (UDDS, NEDC/ECE/EUDC, WVU, INDIA, HWFET, ...) and motor and "
+           "battery maps (UQM PM100 efficiency map, the donor of the loss model)",
+           "MIT-style ADVISOR licence (notice kept)"),
+    Source("JRC wltp", "WLTC class 3 (UN GTR No. 15) speed traces", "EUPL-1.1"),
+    Source("carculator_utils", "the early WLTC class-3 variant that reproduces the paper's Table 3", "BSD-3-Clause"),
+    Source("SimSES", "Samsung 94 Ah NMC cell: open-circuit voltage and internal resistance", "BSD-3-Clause"),
+    Source("RSK Twizy EV dataset (Rabat; NaitMalek et al.)", "CAN speed traces of a Renault Twizy: stand-ins "
+           "for Zibo urban and suburban", "CC BY 4.0"),
+    Source("BMW Car IT barefoot", "a GPS trace from Munich: a second suburban stand-in", "Apache-2.0"),
+    Source("The paper", "published table values, typed in by hand (data/paper/paper_tables.toml), "
+           "used only to print the paper's value beside ours", ""),
+)
+
+
+@dataclass
+class Registry:
+    """The registry used by :func:`report.build.build` (replaceable in tests)."""
+
+    sections: tuple[Section, ...] = SECTIONS
+    tables: dict[str, TableSpec] = field(default_factory=lambda: dict(TABLES))
+    figures: dict[str, FigureSpec] = field(default_factory=lambda: dict(FIGURES))

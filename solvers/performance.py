@@ -1,0 +1,337 @@
+"""Full-load performance: acceleration times, top speed and gradeability (Table 1's targets).
+
+At full accelerator every design has, at each speed, a *full-load envelope*: the largest tractive
+force at the wheels over the modes it can use there. For the planetary car that is the best of
+
+* MG1 mode (ring locked): carrier torque ``(1+k)·T_MG1,max(ω_MG1)`` with ω_MG1 from eq. (1),
+* MG2 mode (sun locked): ``i1·(1+k)/k·T_MG2,max(ω_MG2)`` with ω_MG2 from eq. (3),
+* speed coupling: the carrier-torque capacity of eq. (6) at the carrier speed, both motors within
+  their envelopes and maximum speeds for some split of eq. (5)
+  (:func:`solvers.split.coupling_torque_capacity_nm`, a grid over ω_MG1 — a feasible point, so a
+  lower bound; ``coupling_points`` sets its resolution),
+
+passed to the wheels through i0 and η_t (:func:`formulations.planetary.wheel_torque_nm`) and capped
+by the adhesion of the driven axle, ``F_Z·φ`` of constraint (20)
+(:func:`formulations.transmission.adhesion_force_n`, the level-road axle load). The single-motor
+baseline is the Table 1 motor's envelope through i0 = 8.28 (the same adhesion cap). Mode changes
+are taken as instantaneous and the battery as able to supply the motors' peak power.
+
+* Acceleration (0-50, 0-100 km/h): ``dv/dt = (F_full(v) − F_road(v))/(δ·m)`` with the road load of
+  eq. (18) on the level (:func:`formulations.vehicle.road_load_force_n`). Integrated by a fixed-step
+  classical Runge-Kutta scheme (RK4, default dt = 0.01 s) vectorised over designs — one step advances
+  every design, which a per-design ``solve_ivp`` with a terminal event would not. The envelope is
+  tabulated on a uniform speed grid (default 0.05 m/s) once per design and interpolated linearly
+  inside the RK4 stages; the time a target speed is crossed is interpolated linearly inside its
+  step. tests/test_performance.py checks the result against ``∫ δ·m dv/(F − F_road)`` by
+  ``scipy.integrate.quad`` on the exact envelope.
+* Top speed: the lowest speed at which the envelope falls below the level-road load, i.e. the
+  speed the car settles at when accelerating from rest at full load; it never exceeds the
+  kinematic limit (all motors at their maximum speeds: eq. 5/(21) for the planetary car). Found on
+  a speed grid and refined by bisection on the exact envelope.
+* Gradeability at a speed (Table 1: 20 km/h): the steepest grade whose road load, aero at that
+  speed included, the envelope can hold: ``m·g·(f·cos α + sin α) = F_full(u) − ½ρC_DA·u²``
+  (:func:`formulations.transmission.grade_from_force`).
+
+Every function takes a :class:`DualMotorPowertrain` (any number of designs) or a
+:class:`SingleMotorPowertrain` (one design) and returns arrays with a leading design axis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from formulations.errors import InputError
+from formulations.planetary import (
+    MODE_NAMES,
+    DualMotorPowertrain,
+    SingleMotorPowertrain,
+    coupling_torques,
+    mg1_mode,
+    mg2_mode,
+    wheel_torque_nm,
+)
+from formulations.transmission import adhesion_force_n, coupled_max_speed_kmh, grade_from_force, single_max_speed_kmh
+from formulations.units import kmh_to_ms, ms_to_kmh
+from formulations.vehicle import Vehicle, road_load_force_n
+from solvers.split import coupling_torque_capacity_nm
+
+Powertrain = DualMotorPowertrain | SingleMotorPowertrain
+
+DEFAULT_COUPLING_POINTS = 401  # ω_MG1 grid of the coupling capacity: torque within ~0.6 % below the true
+# capacity; the paper designs' 0-100 km/h times come out ~0.1 % slower than with a 4001-point grid
+DEFAULT_DT_S = 0.01  # RK4 step of the acceleration runs
+DEFAULT_TABLE_STEP_MS = 0.05  # speed step of the tabulated envelope used inside the RK4 stages
+DEFAULT_T_MAX_S = 120.0  # an acceleration run gives up (time = +inf) after this
+_CHUNK_ELEMENTS = 400_000  # speeds x coupling points per coupling-capacity call (bounds memory)
+SINGLE_MODE_NAME = "single"
+
+
+def n_designs(powertrain: Powertrain) -> int:
+    """Number of designs of a powertrain (1 for the single-motor baseline)."""
+    if isinstance(powertrain, DualMotorPowertrain):
+        return powertrain.n_designs
+    if isinstance(powertrain, SingleMotorPowertrain):
+        return 1
+    raise InputError(f"performance: unknown powertrain {type(powertrain).__name__}")
+
+
+def _final_drive(powertrain: Powertrain) -> np.ndarray:
+    """i0 as a column (n_designs, 1)."""
+    if isinstance(powertrain, DualMotorPowertrain):
+        return powertrain.column("i0")
+    return np.array([[float(powertrain.i0)]])
+
+
+def _speed_array(powertrain: Powertrain, speed_ms) -> np.ndarray:
+    """Speeds as (n_designs, n_speeds): a 1-D array is shared by every design."""
+    n = n_designs(powertrain)
+    v = np.asarray(speed_ms, dtype=float)
+    if v.ndim == 0:
+        v = np.full((n, 1), float(v))
+    elif v.ndim == 1:
+        v = np.broadcast_to(v[None, :], (n, v.size))
+    elif v.ndim != 2 or v.shape[0] != n:
+        raise InputError(f"performance: speeds must be 1-D or ({n}, m), got shape {v.shape}")
+    if not np.all(np.isfinite(v)) or np.any(v < 0.0):
+        raise InputError("performance: speeds must be finite and ≥ 0")
+    return v
+
+
+def carrier_capacity_nm(
+    vehicle: Vehicle, powertrain: Powertrain, speed_ms, coupling_points: int = DEFAULT_COUPLING_POINTS,
+    prune: bool = False,
+) -> np.ndarray:
+    """Largest motor-side torque of each mode at each vehicle speed, N·m.
+
+    Dual: shape (3, n_designs, n_speeds) in the order MG1, MG2, speed coupling (carrier torque;
+    eqs 1-4 and :func:`coupling_torque_capacity_nm`); 0 where a mode exceeds a motor's maximum
+    speed. Single: shape (1, 1, n_speeds), the motor's envelope at the final-drive input.
+
+    With ``prune`` the coupling capacity is only computed where it could beat both single modes:
+    by eq. (6) it never exceeds ``min((1+k)·T_MG1,peak, i1·(1+k)/k·T_MG2,peak)``, so where a single
+    mode already reaches that bound the coupling entry is left at 0 (the maximum over the modes is
+    unchanged).
+    """
+    if coupling_points < 2:
+        raise InputError("performance: coupling_points must be ≥ 2")
+    v = _speed_array(powertrain, speed_ms)
+    i0 = _final_drive(powertrain)
+    omega_c = v / vehicle.wheel_radius_m * i0  # carrier (final-drive input) speed, rad/s
+    if isinstance(powertrain, SingleMotorPowertrain):
+        return powertrain.motor.max_torque_nm(omega_c)[None]
+    mg1, mg2 = powertrain.mg1, powertrain.mg2
+    k, i1 = powertrain.column("k"), powertrain.column("i1")
+    w1, _ = mg1_mode(k, omega_c, 0.0)
+    w2, _ = mg2_mode(k, i1, omega_c, 0.0)
+    cap = np.empty((3,) + v.shape)
+    cap[0] = (1.0 + k) * mg1.max_torque_nm(w1)  # eq. (2) at MG1's envelope
+    cap[1] = i1 * (1.0 + k) / k * mg2.max_torque_nm(w2)  # eq. (4) at MG2's envelope
+    need = np.ones(v.shape, dtype=bool)
+    if prune:
+        t1_peak, t2_peak = coupling_torques(k, i1, 1.0)  # eq. (6) per unit carrier torque
+        bound = np.minimum(mg1.spec.max_torque_nm / t1_peak, mg2.spec.max_torque_nm / t2_peak)
+        need = np.maximum(cap[0], cap[1]) < bound
+    kk, ii1 = (np.broadcast_to(a, v.shape)[need] for a in (k, i1))
+    wc = omega_c[need]
+    dual = np.empty(wc.size)
+    rows = max(1, _CHUNK_ELEMENTS // coupling_points)
+    for start in range(0, wc.size, rows):
+        sl = slice(start, start + rows)
+        dual[sl] = coupling_torque_capacity_nm(mg1, mg2, kk[sl], ii1[sl], wc[sl], coupling_points)
+    cap[2] = 0.0
+    cap[2][need] = dual
+    return cap
+
+
+def max_tractive_force_n(
+    vehicle: Vehicle, powertrain: Powertrain, speed_ms, coupling_points: int = DEFAULT_COUPLING_POINTS,
+    return_mode: bool = False,
+):
+    """Full-load tractive force at the wheels, N, shape (n_designs, n_speeds): the best mode's
+    capacity through i0·η_t, capped by the adhesion ``F_Z·φ`` of (20).
+
+    With ``return_mode`` also the best mode's index (into :data:`MODE_NAMES` for the dual
+    powertrain; 0 for the single motor)."""
+    cap = carrier_capacity_nm(vehicle, powertrain, speed_ms, coupling_points, prune=True)
+    best = np.argmax(cap, axis=0)
+    carrier = np.take_along_axis(cap, best[None], axis=0)[0]
+    force = wheel_torque_nm(carrier, _final_drive(powertrain), vehicle.transmission_efficiency) / vehicle.wheel_radius_m
+    force = np.minimum(force, adhesion_force_n(vehicle))
+    return (force, best) if return_mode else force
+
+
+def mode_name(powertrain: Powertrain, mode_index) -> str:
+    """Readable name of a full-load mode index."""
+    return SINGLE_MODE_NAME if isinstance(powertrain, SingleMotorPowertrain) else MODE_NAMES[int(mode_index)]
+
+
+def kinematic_max_speed_ms(vehicle: Vehicle, powertrain: Powertrain) -> np.ndarray:
+    """Highest speed the powertrain can turn at, m/s (n_designs,): speed coupling with both
+    motors at their maximum speeds (eq. 5, the right side of 21), or the single motor's."""
+    if isinstance(powertrain, SingleMotorPowertrain):
+        return np.array([kmh_to_ms(single_max_speed_kmh(vehicle, powertrain.motor.spec, powertrain.i0))])
+    kmh = coupled_max_speed_kmh(powertrain.k, powertrain.i1, powertrain.i0, vehicle,
+                                powertrain.mg1.spec, powertrain.mg2.spec)
+    return kmh_to_ms(np.asarray(kmh, dtype=float))
+
+
+def _inertia_kg(vehicle: Vehicle) -> float:
+    """δ·m, kg (the factor of a in eq. 18)."""
+    return vehicle.rotating_mass_factor * vehicle.mass_kg
+
+
+def acceleration_times_s(
+    vehicle: Vehicle,
+    powertrain: Powertrain,
+    target_speeds_kmh=None,
+    dt_s: float = DEFAULT_DT_S,
+    t_max_s: float = DEFAULT_T_MAX_S,
+    table_step_ms: float = DEFAULT_TABLE_STEP_MS,
+    coupling_points: int = DEFAULT_COUPLING_POINTS,
+) -> np.ndarray:
+    """Times from standstill to each target speed at full load on the level, s (n_designs, n_targets);
+    +inf where a design does not reach a target within ``t_max_s``.
+
+    Default targets: Table 1's (``vehicle.accel_targets``: 50 and 100 km/h). RK4 in time on the
+    tabulated envelope (see the module docstring)."""
+    if target_speeds_kmh is None:
+        target_speeds_kmh = [speed for speed, _ in vehicle.accel_targets]
+    targets = kmh_to_ms(np.atleast_1d(np.asarray(target_speeds_kmh, dtype=float)))
+    if targets.ndim != 1 or targets.size == 0 or not np.all(np.isfinite(targets) & (targets > 0)):
+        raise InputError(f"acceleration: target speeds must be positive numbers, got {target_speeds_kmh!r}")
+    for name, value in (("dt_s", dt_s), ("t_max_s", t_max_s), ("table_step_ms", table_step_ms)):
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(f"acceleration: {name} must be positive, got {value!r}")
+
+    n = n_designs(powertrain)
+    # envelope table up to a little above the highest target (the crossing step may overshoot it)
+    n_table = int(np.ceil((targets.max() + 10.0 * table_step_ms) / table_step_ms)) + 1
+    grid = table_step_ms * np.arange(n_table)
+    accel_table = (
+        max_tractive_force_n(vehicle, powertrain, grid, coupling_points) - road_load_force_n(vehicle, grid)[None, :]
+    ) / _inertia_kg(vehicle)
+    rows = np.arange(n)
+
+    def accel(v: np.ndarray) -> np.ndarray:
+        x = np.clip(v / table_step_ms, 0.0, n_table - 1.0 - 1e-9)
+        j = x.astype(int)
+        f = x - j
+        return accel_table[rows, j] * (1.0 - f) + accel_table[rows, j + 1] * f
+
+    times = np.full((n, targets.size), np.inf)
+    v = np.zeros(n)
+    t = 0.0
+    for _ in range(int(np.ceil(t_max_s / dt_s))):
+        a1 = accel(v)
+        a2 = accel(v + 0.5 * dt_s * a1)
+        a3 = accel(v + 0.5 * dt_s * a2)
+        a4 = accel(v + dt_s * a3)
+        v_new = v + dt_s / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        crossed = (v[:, None] < targets[None, :]) & (v_new[:, None] >= targets[None, :]) & np.isinf(times)
+        if crossed.any():
+            frac = (targets[None, :] - v[:, None]) / np.maximum(v_new - v, 1e-300)[:, None]
+            times = np.where(crossed, t + dt_s * frac, times)
+        v, t = v_new, t + dt_s
+        pending = np.isinf(times).any(axis=1)
+        if not pending.any() or np.all(a1[pending] <= 1e-9):  # done, or the rest have stalled
+            break
+    return times
+
+
+def top_speed_kmh(
+    vehicle: Vehicle, powertrain: Powertrain, coupling_points: int = DEFAULT_COUPLING_POINTS,
+    n_grid: int = 800, iterations: int = 50,
+) -> np.ndarray:
+    """Top speed on the level at full load, km/h (n_designs,): the lowest speed where the envelope
+    falls below the road load, at most the kinematic limit (module docstring)."""
+    if n_grid < 2 or iterations < 1:
+        raise InputError("top speed: n_grid must be ≥ 2 and iterations ≥ 1")
+    v_kin = kinematic_max_speed_ms(vehicle, powertrain)
+    grid = v_kin[:, None] * np.linspace(0.0, 1.0, n_grid + 1)[None, 1:]
+
+    def excess(v: np.ndarray) -> np.ndarray:
+        return max_tractive_force_n(vehicle, powertrain, v, coupling_points) - road_load_force_n(vehicle, v)
+
+    short = excess(grid) < 0.0
+    first = np.argmax(short, axis=1)
+    limited = short.any(axis=1)  # the road load wins before the kinematic limit
+    rows = np.arange(v_kin.size)
+    lo = np.where(first > 0, grid[rows, np.maximum(first - 1, 0)], 0.0)
+    hi = grid[rows, first]
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        ok = excess(mid[:, None])[:, 0] >= 0.0
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    return ms_to_kmh(np.where(limited, lo, v_kin))
+
+
+def gradeability_pct(
+    vehicle: Vehicle, powertrain: Powertrain, speed_kmh: float | None = None,
+    coupling_points: int = DEFAULT_COUPLING_POINTS, return_mode: bool = False,
+):
+    """Steepest grade held at ``speed_kmh`` (default Table 1's ``grade_speed_kmh``, 20 km/h), %
+    (n_designs,): ``grade_from_force(F_full(u) − F_aero(u))``. With ``return_mode`` also the
+    index of the mode that gives it."""
+    speed = vehicle.grade_speed_kmh if speed_kmh is None else speed_kmh
+    if not (np.isfinite(speed) and speed > 0):
+        raise InputError(f"gradeability: speed_kmh must be positive, got {speed_kmh!r}")
+    v = kmh_to_ms(float(speed))
+    force, mode = max_tractive_force_n(vehicle, powertrain, np.array([v]), coupling_points, return_mode=True)
+    aero = road_load_force_n(vehicle, v, moving=False)  # moving=False: rolling and grade off -> aero alone
+    grade = grade_from_force(vehicle, force[:, 0] - aero)
+    return (grade, mode[:, 0]) if return_mode else grade
+
+
+@dataclass(frozen=True)
+class PerformanceResult:
+    """Full-load performance of each design; arrays (n_designs,) unless noted."""
+
+    target_speeds_kmh: np.ndarray  # (n_targets,)
+    accel_s: np.ndarray  # (n_designs, n_targets), +inf where not reached
+    top_speed_kmh: np.ndarray
+    kinematic_max_speed_kmh: np.ndarray
+    grade_speed_kmh: float
+    grade_pct: np.ndarray
+    grade_mode: tuple[str, ...]  # the mode that gives the grade
+
+    def row(self, design: int = 0) -> dict:
+        """One design's figures with the results.json keys (DESIGN §7) and a few extras."""
+        out = {f"accel_0_{_label(u)}_s": float(self.accel_s[design, j]) for j, u in enumerate(self.target_speeds_kmh)}
+        out["top_speed_kmh"] = float(self.top_speed_kmh[design])
+        out[f"grade_at_{_label(self.grade_speed_kmh)}kmh_pct"] = float(self.grade_pct[design])
+        out["kinematic_max_speed_kmh"] = float(self.kinematic_max_speed_kmh[design])
+        out["grade_mode"] = self.grade_mode[design]
+        return out
+
+
+def _label(speed_kmh: float) -> str:
+    """50.0 -> '50'; 62.5 -> '62.5' (for key names)."""
+    return f"{float(speed_kmh):g}"
+
+
+def full_load_performance(
+    vehicle: Vehicle,
+    powertrain: Powertrain,
+    target_speeds_kmh=None,
+    grade_speed_kmh: float | None = None,
+    dt_s: float = DEFAULT_DT_S,
+    coupling_points: int = DEFAULT_COUPLING_POINTS,
+) -> PerformanceResult:
+    """Acceleration times, top speed and gradeability of every design of ``powertrain``."""
+    if target_speeds_kmh is None:
+        target_speeds_kmh = [speed for speed, _ in vehicle.accel_targets]
+    targets = np.atleast_1d(np.asarray(target_speeds_kmh, dtype=float))
+    grade_speed = vehicle.grade_speed_kmh if grade_speed_kmh is None else float(grade_speed_kmh)
+    accel = acceleration_times_s(vehicle, powertrain, targets, dt_s=dt_s, coupling_points=coupling_points)
+    grade, mode = gradeability_pct(vehicle, powertrain, grade_speed, coupling_points, return_mode=True)
+    return PerformanceResult(
+        target_speeds_kmh=targets,
+        accel_s=accel,
+        top_speed_kmh=top_speed_kmh(vehicle, powertrain, coupling_points),
+        kinematic_max_speed_kmh=ms_to_kmh(kinematic_max_speed_ms(vehicle, powertrain)),
+        grade_speed_kmh=grade_speed,
+        grade_pct=np.asarray(grade, dtype=float),
+        grade_mode=tuple(mode_name(powertrain, m) for m in mode),
+    )
