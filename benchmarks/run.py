@@ -51,23 +51,93 @@ def design_cycle_ms(n_designs: int, cycle: str, repeat: int) -> float:
 
 
 def bench_split(quick: bool) -> dict[str, float | None]:
-    """Time of each split solver on a whole UDDS (issue: explicit programs)."""
-    return {"split_casadi_udds_s": None, "split_cvxpy_udds_s": None}
+    """Time of each split solver on a whole UDDS (issue: explicit programs).
+
+    The batch: every speed-coupling step of the rule-based simulation of the paper's optimised
+    design (2.4, 1.8, 4.1) on UDDS, at the demanded carrier torque. ``split_*_udds_s``: one solve with
+    the program already built (best of the repeats; certificate and packaging included);
+    ``*_first_*``: building the program (NLP / DPP canonicalisation) plus the first solve;
+    ``split_cvxpy_resolve_udds_s``: a re-solve of the cached DPP program for another design (the
+    primary 2.6, 1.9, 3.7), i.e. new parameter values, no re-canonicalisation; grid for scale."""
+    from formulations.planetary import MODE_DUAL, carrier_torque_nm
+    from formulations.programs import split as programs
+    from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
+    from solvers.split import build_split_problem, solve_split_grid
+
+    vehicle = Vehicle()
+    mg1, mg2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
+    cycle = load_cycle("UDDS")
+    demand = wheel_demand(cycle, vehicle)
+
+    def dual_steps(design):
+        powertrain = DualMotorPowertrain(mg1, mg2, design.k, design.i1, design.i0)
+        dual = simulate_dual(cycle, vehicle, powertrain, battery=False, demand=demand).mode[0] == MODE_DUAL
+        omega_c = demand.omega_rad_s[dual] * design.i0
+        torque_c = carrier_torque_nm(demand.torque_nm[dual], design.i0, vehicle.transmission_efficiency)
+        return build_split_problem(mg1, mg2, design.k, design.i1, omega_c, torque_c)
+
+    problem, other = dual_steps(PAPER_OPTIMIZED_DESIGN), dual_steps(PRIMARY_DESIGN)
+    repeat = 3 if quick else 10
+    out: dict[str, float | None] = {"split_udds_steps": float(problem.size)}
+    for method in ("casadi", "cvxpy"):
+        programs.clear_program_caches()
+        out[f"split_{method}_first_udds_s"] = best_of(lambda m=method: programs.solve(problem, m), 1)
+        out[f"split_{method}_udds_s"] = best_of(lambda m=method: programs.solve(problem, m), repeat)
+    out["split_cvxpy_resolve_udds_s"] = best_of(lambda: programs.solve(other, "cvxpy"), repeat)
+    out["split_grid_udds_s"] = best_of(lambda: solve_split_grid(problem), repeat)
+    return out
 
 
 def bench_pso(quick: bool) -> dict[str, float | None]:
-    """PSO wall time with the paper's settings (issue: PSO and DP)."""
-    return {"pso_paper_s": None}
+    """PSO wall time with the paper's settings (issue: PSO and DP): 50 particles x 100 iterations over
+    the objective's three cycles (China_CITY's stand-in, Zibo_suburban, UDDS), one run (seed 0), no
+    progress bar; the objective's set-up (cycles loaded, road load) is outside the timing."""
+    from solvers.objective import DesignObjective
+    from solvers.pso import PAPER_N_GEN, PAPER_POP_SIZE, run_pso
+
+    objective = DesignObjective()
+    start = time.perf_counter()
+    result = run_pso(objective, PAPER_POP_SIZE, PAPER_N_GEN, seed=0, progress=False)
+    elapsed = time.perf_counter() - start
+    return {"pso_paper_s": elapsed, "pso_evals_per_s": result.n_evals / elapsed,
+            "pso_paper_energy_kwh": result.energy_kwh}
 
 
 def bench_dp(quick: bool) -> dict[str, float | None]:
-    """DP time on UDDS, 3 modes × 61 MG1 speeds (issue: PSO and DP)."""
-    return {"dp_udds_s": None}
+    """DP time on UDDS, 3 modes × 61 MG1 speeds (issue: PSO and DP): the paper's optimised design,
+    rule-based trajectory + states + backward recursion + forward pass (best of the repeats); the two
+    parts separately: the states' operating points and costs, and the recursion over time."""
+    from formulations.transmission import PAPER_OPTIMIZED_DESIGN as d
+    from solvers.dp import TransitionCosts, _recursion, dp_states, solve_dp
+    from solvers.strategy import RuleBasedStrategy
+
+    vehicle = Vehicle()
+    powertrain = DualMotorPowertrain(make_motor(MG1_SPEC), make_motor(MG2_SPEC), d.k, d.i1, d.i0)
+    cycle = load_cycle("UDDS")
+    demand = wheel_demand(cycle, vehicle)
+    strategy = RuleBasedStrategy()
+    repeat = 3 if quick else 7
+    total = best_of(lambda: solve_dp(cycle, vehicle, powertrain, strategy, 61, demand=demand), repeat)
+    states = dp_states(cycle, vehicle, powertrain, strategy, demand, 61)
+    costs = TransitionCosts.for_powertrain(powertrain)
+    return {
+        "dp_udds_s": total,
+        "dp_udds_states_s": best_of(lambda: dp_states(cycle, vehicle, powertrain, strategy, demand, 61), repeat),
+        "dp_udds_recursion_s": best_of(lambda: _recursion(states, costs), repeat),
+    }
 
 
 def bench_grid(quick: bool) -> dict[str, float | None]:
-    """Exhaustive design-grid throughput, designs per second (issue: PSO and DP)."""
-    return {"grid_designs_per_s": None}
+    """Exhaustive design-grid throughput, designs per second (issue: PSO and DP): the 0.2 grid over the
+    PSO's box on the objective's three cycles; ``grid_designs_per_s`` counts simulated designs (those
+    passing (19)-(21)), ``grid_points_per_s`` every grid point (the pre-filtered ones included)."""
+    from solvers.grid import run_grid
+    from solvers.objective import DesignObjective
+
+    objective = DesignObjective()
+    result = run_grid(objective, 0.25 if quick else 0.2, progress=False)
+    return {"grid_designs_per_s": result.n_simulated / result.elapsed_s,
+            "grid_points_per_s": result.n_grid / result.elapsed_s, "grid_designs_simulated": float(result.n_simulated)}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -105,6 +105,18 @@ def max_torque_nm(spec: MotorSpec, omega_rad_s):
     return np.where(w <= spec.max_speed_rad_s * (1 + 1e-12), env, 0.0)
 
 
+def envelope_constraint_values(spec: MotorSpec, omega_rad_s, torque_nm):
+    """The limits behind :func:`max_torque_nm` as smooth ``g ≤ 0`` values (dimensionless), for
+    optimisation programs: speed ``(ω/ω_max)² − 1``, torque ``(T/T_max)² − 1`` and power
+    ``(T·ω/P_peak)² − 1``. ``|T| ≤ max_torque_nm(ω)`` and ``|ω| ≤ ω_max`` hold exactly when all three
+    are ≤ 0. Products only, so numpy arrays and CasADi expressions both work."""
+    return (
+        (omega_rad_s / spec.max_speed_rad_s) ** 2 - 1.0,
+        (torque_nm / spec.max_torque_nm) ** 2 - 1.0,
+        (torque_nm * omega_rad_s / spec.peak_power_w) ** 2 - 1.0,
+    )
+
+
 # --------------------------------------------------------------------------- parametric model
 @dataclass(frozen=True)
 class LossCoefficients:
@@ -123,15 +135,21 @@ class LossCoefficients:
             raise InputError(f"loss coefficients must be ≥ 0 (convexity), got {self}")
 
 
-def speed_polynomial(c: LossCoefficients, torque_nm):
+def speed_polynomial(c: LossCoefficients, torque_nm, torque_abs=None):
     """Coefficients (a0, a1, a2, a3) of the loss as a cubic in |ω| at fixed torque, W.
 
     ``P_loss = a0 + a1·|ω| + a2·ω² + a3·|ω|³`` with a0 = C + k_c·T² + k_1·|T|, a1 = k_i + k_cw·T².
-    ``torque_nm`` may be a number or an array; the result broadcasts.
+    ``torque_nm`` may be a number or an array; the result broadcasts. ``torque_abs`` = |T| in the
+    caller's own algebra (e.g. a CasADi expression whose sign is known): when given, ``torque_nm``
+    is used as is (numpy or CasADi), as :func:`evaluate_polynomial` leaves |ω| to the caller.
     """
-    t = np.asarray(torque_nm, dtype=float)
+    if torque_abs is None:
+        t = np.asarray(torque_nm, dtype=float)
+        torque_abs = np.abs(t)
+    else:
+        t = torque_nm
     t_sq = t * t
-    a0 = c.const_w + c.torque_sq * t_sq + c.torque_abs * np.abs(t)
+    a0 = c.const_w + c.torque_sq * t_sq + c.torque_abs * torque_abs
     a1 = c.speed + c.torque_sq_speed * t_sq
     return a0, a1, c.speed_sq, c.speed_cube
 
@@ -217,8 +235,8 @@ class ParametricMotor(MotorModel):
         self.model_name = f"param-{donor}"
         self.coefficients = scaled_coefficients(spec, fitted_normalised_coefficients(donor))
 
-    def speed_polynomial(self, torque_nm):
-        return speed_polynomial(self.coefficients, torque_nm)
+    def speed_polynomial(self, torque_nm, torque_abs=None):
+        return speed_polynomial(self.coefficients, torque_nm, torque_abs)
 
     def _loss_w(self, speed_abs, torque_nm):
         return evaluate_polynomial(speed_abs, *self.speed_polynomial(torque_nm))

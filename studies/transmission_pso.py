@@ -40,20 +40,13 @@ from formulations.transmission import (
 from formulations.vehicle import Vehicle
 from solvers.simulate import simulate_dual
 from studies.common import StudyContext, StudyResult, pct_diff
+from studies.pso_vs_dp import run_paper_pso
 
 
-# ============================================================================ PSO — NOT BUILT YET
-# PLACE FOR THE PSO (section 3.3.2; solvers/pso.py): return our best design, or None while the PSO
-# does not exist. It should minimise the energy of eq. (17) over China_CITY's stand-in, Zibo_suburban
-# and UDDS subject to (19)-(21) and K_BOUNDS, with the paper's settings (paper_values()["table5"]["pso"]:
-# 50 particles x 100 iterations; ctx.quick shrinks them) and ctx.seed. Whatever it returns is
-# evaluated by design_row() like the paper's two designs, so the table needs no change.
-def optimized_design(ctx: StudyContext) -> PlanetaryDesign | None:
-    """Our PSO's best (k, i1, i0); ``None`` until the PSO is built."""
-    return None
-
-
-# ============================================================================
+def optimized_design(ctx: StudyContext) -> PlanetaryDesign:
+    """Our PSO's best (k, i1, i0) (section 3.3.2, :func:`studies.pso_vs_dp.run_paper_pso`: the
+    configured cycles and swarm, ``ctx.seed``; cached so that it runs once per reproduce_tables run)."""
+    return run_paper_pso(ctx).design
 
 
 def nedc_energies_kwh(ctx: StudyContext, designs: list[PlanetaryDesign]) -> list[float]:
@@ -121,13 +114,16 @@ def run(ctx: StudyContext) -> StudyResult:
     results["constraints"] = {name: constraint_row(d, vehicle) for name, d in all_designs.items()}
     results["paper"] = {k: t5[k] for k in ("primary", "optimized", "improvement_pct")}
 
-    tables = {"table5_transmission": table5(results, t5)}
+    pso = run_paper_pso(ctx)
+    results["pso"] = pso.as_dict()
+    tables = {"table5_transmission": table5(results, t5), "pso_convergence": pso.history.copy()}
     p, o = results["primary"], results["paper_optimized"]
     summary = [
         f"max speed {p['max_speed_kmh']:.1f}/{o['max_speed_kmh']:.1f} km/h (paper {t5['primary']['max_speed_kmh']}/"
         f"{t5['optimized']['max_speed_kmh']}), max grade {p['max_grade_pct']:.1f}/{o['max_grade_pct']:.1f} % "
         f"(paper {t5['primary']['max_grade_pct']}/{t5['optimized']['max_grade_pct']}); our PSO: "
-        + ("not built yet" if ours is None else f"k={ours.k:.3g}, i1={ours.i1:.3g}, i0={ours.i0:.3g}")
+        + f"k={ours.k:.3g}, i1={ours.i1:.3g}, i0={ours.i0:.3g} ({pso.energy_kwh:.4f} kWh over "
+        f"{', '.join(pso.per_cycle_kwh)}; {pso.n_evals} evaluations in {pso.exec_time_s:.1f} s)"
     ]
     return StudyResult("transmission", results, tables, summary)
 

@@ -1,0 +1,179 @@
+"""Section 3.3.2: particle swarm optimisation of the transmission (k, i1, i0).
+
+pymoo's PSO (``pymoo.algorithms.soo.nonconvex.pso.PSO``) on a vectorised pymoo ``Problem``: the whole
+swarm goes to :meth:`solvers.objective.DesignObjective.evaluate` in one call per iteration (one
+``simulate_dual`` call per cycle). Constraints (19)-(21) and the trace-miss constraint are pymoo
+inequality constraints ``G ≤ 0``; pymoo ranks feasible before infeasible (by constraint violation),
+and :func:`run_pso` refuses to return an infeasible design.
+
+Settings: the paper's population 50 and 100 iterations (pymoo generations; the first is the initial
+LHS sample, so 50 × 100 = 5000 evaluations); the rest are pymoo 0.6's defaults, which the paper does
+not contradict (it gives no other setting): inertia w = 0.9 and c1 = c2 = 2.0 as start values with
+pymoo's fuzzy adaptation of w, c1, c2 (``adaptive=True``), random initial velocities, maximum velocity
+20 % of the box per variable, Latin-hypercube initial swarm, polynomial-mutation perturbation of the
+global best each iteration. Out-of-box positions are re-drawn by pymoo (up to 20 times, then random
+re-initialisation), so every evaluated design lies in the box of :func:`solvers.objective.search_box`.
+
+Deterministic: the same seed gives the same swarm, bit for bit (pymoo draws every random number from
+one ``numpy.random.Generator`` seeded by ``seed``, and the objective is deterministic).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from pymoo.algorithms.soo.nonconvex.pso import PSO, PSOFuzzyOutput
+from pymoo.core.callback import Callback
+from pymoo.core.problem import Problem
+from pymoo.optimize import minimize
+
+from formulations.errors import InputError
+from formulations.transmission import PlanetaryDesign
+from solvers.objective import CONSTRAINT_NAMES, DesignObjective, SearchBox, search_box
+
+PAPER_POP_SIZE = 50  # section 3.3.2: "The population size is set as 50
+PAPER_N_GEN = 100  # and the number of iterations is set as 100"
+PSO_DEFAULTS = {  # pymoo 0.6 defaults, stated (the paper gives no other settings)
+    "w": 0.9, "c1": 2.0, "c2": 2.0, "adaptive": True, "initial_velocity": "random",
+    "max_velocity_rate": 0.20, "pertube_best": True,
+}
+PSO_SAMPLING = "LHS"  # pymoo's default initial swarm (Latin hypercube over the box)
+
+
+class PsoFailure(RuntimeError):
+    """The swarm found no feasible design (or a returned design fails re-evaluation)."""
+
+
+class DesignProblem(Problem):
+    """pymoo problem over (k, i1, i0) in ``box``: F = energy (kWh), G = the 4 constraint values."""
+
+    def __init__(self, objective: DesignObjective, box: SearchBox) -> None:
+        super().__init__(n_var=3, n_obj=1, n_ieq_constr=len(CONSTRAINT_NAMES), xl=box.lower, xu=box.upper,
+                         elementwise=False)
+        self.objective = objective
+
+    def _evaluate(self, x, out, *args, **kwargs):
+        values = self.objective.evaluate(x)
+        out["F"] = values.energy_kwh[:, None]
+        out["G"] = values.constraints
+
+
+class _History(Callback):
+    """Best feasible energy per iteration (+ the design), and a tqdm bar when ``progress``."""
+
+    def __init__(self, n_gen: int, progress: bool) -> None:
+        super().__init__()
+        self.rows: list[dict] = []
+        self.bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=n_gen, desc="PSO", unit="it", leave=False)
+
+    def notify(self, algorithm):
+        pop = algorithm.pop  # personal bests
+        feas = pop.get("FEAS").ravel()
+        f = pop.get("F").ravel()
+        row = {"iteration": int(algorithm.n_gen), "n_evals": int(algorithm.evaluator.n_eval),
+               "n_feasible_pbest": int(feas.sum())}
+        if feas.any():
+            best = np.flatnonzero(feas)[np.argmin(f[feas])]
+            k, i1, i0 = (float(v) for v in pop[best].X)
+            row.update(best_energy_kwh=float(f[best]), best_k=k, best_i1=i1, best_i0=i0)
+        else:
+            row.update(best_energy_kwh=np.nan, best_k=np.nan, best_i1=np.nan, best_i0=np.nan)
+        particles = algorithm.particles.get("X") if algorithm.particles is not None else pop.get("X")
+        row["swarm_spread"] = float(np.mean(np.std(particles, axis=0) / (algorithm.problem.xu - algorithm.problem.xl)))
+        self.rows.append(row)
+        if self.bar is not None:
+            self.bar.update(1)
+            if feas.any():
+                self.bar.set_postfix(best_kwh=f"{row['best_energy_kwh']:.5f}")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+@dataclass
+class PsoResult:
+    """The PSO's best feasible design and how it got there."""
+
+    design: PlanetaryDesign
+    energy_kwh: float
+    per_cycle_kwh: dict[str, float]
+    history: pd.DataFrame  # iteration, n_evals, best_energy_kwh, best_k, best_i1, best_i0, ...
+    n_evals: int
+    seed: int
+    settings: dict
+    box: dict
+    exec_time_s: float
+    constraints: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def x(self) -> np.ndarray:
+        return np.array([self.design.k, self.design.i1, self.design.i0])
+
+    def as_dict(self) -> dict:
+        return {"k": self.design.k, "i1": self.design.i1, "i0": self.design.i0, "energy_kwh": self.energy_kwh,
+                "per_cycle_kwh": self.per_cycle_kwh, "n_evals": self.n_evals, "seed": self.seed,
+                "settings": self.settings, "box": self.box, "constraints": self.constraints}
+        # exec_time_s stays out: results.json must be byte-identical for a given seed
+
+
+def run_pso(
+    objective: DesignObjective | None = None,
+    pop_size: int = PAPER_POP_SIZE,
+    n_gen: int = PAPER_N_GEN,
+    seed: int = 0,
+    progress: bool = True,
+    box: SearchBox | None = None,
+    **pso_options,
+) -> PsoResult:
+    """Minimise eq. (17) over (k, i1, i0) with pymoo's PSO; returns the best feasible design.
+
+    ``pso_options`` override :data:`PSO_DEFAULTS` (w, c1, c2, adaptive, ...). Raises
+    :class:`PsoFailure` if no feasible design was found.
+    """
+    if pop_size < 2 or n_gen < 1:
+        raise InputError(f"PSO: need pop_size ≥ 2 and n_gen ≥ 1, got {pop_size}, {n_gen}")
+    objective = objective or DesignObjective()
+    box = box or search_box(objective.vehicle, objective.mg1.spec, objective.mg2.spec)
+    settings = {**PSO_DEFAULTS, **pso_options}
+    unknown = set(settings) - set(PSO_DEFAULTS)
+    if unknown:
+        raise InputError(f"PSO: unknown option(s) {', '.join(sorted(unknown))}")
+    algorithm = PSO(pop_size=pop_size, output=PSOFuzzyOutput(), **settings)  # LHS sampling: pymoo's default
+    problem = DesignProblem(objective, box)
+    history = _History(n_gen, progress)
+    start = time.perf_counter()
+    try:
+        res = minimize(problem, algorithm, ("n_gen", n_gen), seed=seed, callback=history, verbose=False,
+                       save_history=False)
+    finally:
+        history.close()
+    elapsed = time.perf_counter() - start
+    if res.X is None:
+        raise PsoFailure(f"PSO (seed {seed}, {pop_size} x {n_gen}): no feasible design found")
+    x = np.atleast_2d(res.X)[0]
+    check = objective.evaluate(x[None, :])  # never return a design that is not feasible
+    if not check.feasible[0]:
+        raise PsoFailure(f"PSO: best design {x} fails re-evaluation: g = {check.constraints[0]}")
+    design = PlanetaryDesign(*(float(v) for v in x))
+    return PsoResult(
+        design=design,
+        energy_kwh=float(check.energy_kwh[0]),
+        per_cycle_kwh=dict(zip(objective.cycle_names, (float(v) for v in check.per_cycle_kwh[0]), strict=True)),
+        history=pd.DataFrame(history.rows),
+        n_evals=int(res.algorithm.evaluator.n_eval),
+        seed=seed,
+        settings={"pop_size": pop_size, "n_gen": n_gen, **settings, "sampling": PSO_SAMPLING,
+                  "measure": objective.measure,
+                  "cycles": objective.cycle_names},
+        box=box.as_dict(),
+        exec_time_s=elapsed,
+        constraints=dict(zip(CONSTRAINT_NAMES, (float(v) for v in check.constraints[0]), strict=True)),
+    )

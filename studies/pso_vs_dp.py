@@ -1,0 +1,254 @@
+"""Study ``pso_vs_dp``: is the PSO's design optimal, and how far is the rule-based controller from the
+optimum? (DESIGN §4.)
+
+(a) Design level: the PSO's best (k, i1, i0) against an exhaustive grid of the same box under the same
+    objective (rule-based strategy + optimal split, eq. 17 over the objective's cycles, constraints
+    (19)-(21) and the trace): ``design_gap_pct = 100·(E_pso − E_grid)/E_grid`` (negative when the PSO,
+    which is not tied to grid points, finds a better design than the grid), and the parameters side
+    by side. The grid is :func:`solvers.grid.run_refined_grid`: a coarse grid over the whole box, then
+    the configured fine step (``study.grid_step``) around the best coarse designs.
+(b) Control level: for the PSO's design, on each objective cycle, the rule-based strategy against the
+    exact DP of :mod:`solvers.dp` (both charged the same transition costs): ``control_gap_pct =
+    100·(E_rule − E_dp)/E_rule``. Energies here are DC-bus energies (stage + transition energy), so they
+    exceed the PSO objective (which has no transition costs) by the rule's transition energy.
+(c) Joint: the lowest DP energy over a coarser design grid (the trace-feasible designs of the coarse
+    grid on a ``joint_step`` lattice, plus the PSO's and the grid's best designs, which lie off it; a
+    design the rule cannot drive through a cycle cannot be driven by any controller either: same modes,
+    same limits) is a lower bound for any (design, controller) of that set — found exactly by bound
+    pruning (:func:`solvers.dp.joint_lower_bound`); the PSO design with the rule-based controller is the
+    upper bound.
+
+results.json ``pso_vs_dp``: ``pso`` and ``grid`` (each ``k``, ``i1``, ``i0``, ``energy_kwh``),
+``design_gap_pct``, ``rule_energy_kwh``, ``dp_energy_kwh``, ``control_gap_pct`` (sums over the cycles),
+plus ``per_cycle``, ``joint_lower_bound_kwh``, ``joint_upper_bound_kwh`` and the settings.
+Tables: ``pso_vs_dp`` and ``pso_convergence`` (iteration, best_energy_kwh, best design, ...).
+
+``run_paper_pso(ctx)`` runs the paper's PSO once per run (cached in ``ctx.cache``) for Table 5's
+"optimized" column (studies.transmission_pso) and for this study.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from formulations.planetary import DualMotorPowertrain
+from formulations.transmission import PlanetaryDesign, mg1_ratio, mg2_ratio
+from formulations.units import J_PER_KWH
+from solvers.dp import DEFAULT_SHORTFALL_PENALTY, TransitionCosts, joint_lower_bound, resimulate, solve_dp
+from solvers.grid import run_refined_grid
+from solvers.objective import DesignObjective, objective_cycles, resolve_cycle_name
+from solvers.pso import PsoResult, run_pso
+from solvers.simulate import simulate_dual
+from studies.common import StudyContext, StudyResult
+
+NAME = "pso_vs_dp"
+_CACHE = "pso_vs_dp"  # ctx.cache key of this module's shared objects
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """How big the PSO, the grids and the DP are (``--quick`` shrinks all of them)."""
+
+    pop_size: int
+    n_gen: int
+    grid_step: float
+    coarse_step: float
+    window: int
+    n_best: int
+    joint_step: float
+    dp_speeds: int
+    dp_batch: int
+    max_dp_designs: int
+
+
+def sizes(ctx: StudyContext) -> Sizes:
+    study = ctx.config.section("study")
+    if ctx.quick:
+        return Sizes(pop_size=16, n_gen=8, grid_step=0.25, coarse_step=0.5, window=1, n_best=2, joint_step=0.5,
+                     dp_speeds=15, dp_batch=4, max_dp_designs=4)
+    step = float(study["grid_step"])
+    return Sizes(pop_size=int(study["pso_population"]), n_gen=int(study["pso_iterations"]), grid_step=step,
+                 coarse_step=2.0 * step, window=1, n_best=5, joint_step=4.0 * step, dp_speeds=int(study["dp_speeds"]),
+                 dp_batch=8, max_dp_designs=48)
+
+
+def _shared(ctx: StudyContext) -> dict:
+    return ctx.cache.setdefault(_CACHE, {})
+
+
+def build_objective(ctx: StudyContext) -> DesignObjective:
+    """The PSO/grid objective of the configured set-up (cycles: ``study.objective_cycles``); cached."""
+    shared = _shared(ctx)
+    if "objective" not in shared:
+        names = [resolve_cycle_name(n) for n in ctx.config.get("study", "objective_cycles")]
+        shared["objective"] = DesignObjective(
+            cycles=objective_cycles(names), vehicle=ctx.vehicle, mg1=ctx.motor("mg1"), mg2=ctx.motor("mg2"),
+            strategy=ctx.strategy, soc_init=float(ctx.config.get("battery", "soc_init")),
+        )
+    return shared["objective"]
+
+
+def run_paper_pso(ctx: StudyContext) -> PsoResult:
+    """The paper's PSO (section 3.3.2; 50 × 100 from the configuration, ``--quick``: 16 × 8) with
+    ``ctx.seed``; runs once per context (cached in ``ctx.cache``)."""
+    shared = _shared(ctx)
+    if "paper_pso" not in shared:
+        s = sizes(ctx)
+        shared["paper_pso"] = run_pso(build_objective(ctx), s.pop_size, s.n_gen, seed=ctx.seed,
+                                      progress=ctx.options.progress)
+    return shared["paper_pso"]
+
+
+def _pso_design(ctx: StudyContext, objective: DesignObjective) -> tuple[dict, PsoResult | None]:
+    """The PSO design: the cached run, else Table 5's "optimized" column if filled, else a new run."""
+    cached = _shared(ctx).get("paper_pso")
+    transmission = ctx.results.get("transmission")
+    optimized = transmission.results.get("optimized") if transmission is not None else None
+    if cached is None and optimized and all(optimized.get(key) is not None for key in ("k", "i1", "i0")):
+        x = np.array([[optimized["k"], optimized["i1"], optimized["i0"]]], dtype=float)
+        v = objective.evaluate(x)
+        return {"k": float(x[0, 0]), "i1": float(x[0, 1]), "i0": float(x[0, 2]), "energy_kwh": float(v.energy_kwh[0]),
+                "per_cycle_kwh": dict(zip(objective.cycle_names, v.per_cycle_kwh[0].tolist(), strict=True)),
+                "feasible": bool(v.feasible[0]), "source": "transmission study (Table 5 'optimized')"}, None
+    pso = cached or run_paper_pso(ctx)
+    out = pso.as_dict() | {"feasible": True, "source": "run_paper_pso (cached)" if cached else "run_paper_pso"}
+    return out, pso
+
+
+def _control_level(ctx: StudyContext, objective: DesignObjective, design: PlanetaryDesign, n_speeds: int):
+    """Rule-based vs DP for one design on each objective cycle (DP policy re-simulated with the battery)."""
+    powertrain = DualMotorPowertrain(objective.mg1, objective.mg2, design.k, design.i1, design.i0)
+    costs = TransitionCosts.for_powertrain(powertrain)
+    per_cycle = {}
+    for cycle in objective.cycles:
+        dp = solve_dp(cycle, objective.vehicle, powertrain, objective.strategy, n_speeds, costs)
+        resim, resim_j = resimulate(dp, objective.vehicle, powertrain, objective.strategy, battery=True,
+                                    soc_init=objective.soc_init)
+        rule = simulate_dual(cycle, objective.vehicle, powertrain, objective.strategy, battery=True,
+                             soc_init=objective.soc_init)
+        per_cycle[cycle.name] = {
+            "rule_energy_kwh": float(dp.rule_energy_kwh[0]),
+            "dp_energy_kwh": float(dp.dp_energy_kwh[0]),
+            "control_gap_pct": float(dp.control_gap_pct[0]),
+            "rule_transition_kwh": float(dp.rule_transition_energy_j[0] / J_PER_KWH),
+            "dp_transition_kwh": float(dp.transition_energy_j[0] / J_PER_KWH),
+            "rule_shifts": int(dp.rule_shifts[0]),
+            "dp_shifts": int(dp.shifts[0]),
+            "rule_penalty_kwh": float(dp.rule_penalty_j[0] / J_PER_KWH),
+            "dp_penalty_kwh": float(dp.penalty_j[0] / J_PER_KWH),
+            "rule_soc_energy_kwh": float(rule.energies_kwh()[0]),
+            "dp_soc_energy_kwh": float(resim.energies_kwh()[0]),
+            "resim_rel_error": float(abs(resim_j[0] - dp.dc_energy_j[0]) / dp.dc_energy_j[0]),
+        }
+    return per_cycle, costs
+
+
+def _joint(ctx, objective: DesignObjective, grid_table: pd.DataFrame, s: Sizes, costs: TransitionCosts,
+           extra: list[PlanetaryDesign]) -> dict:
+    """Lowest DP energy over the trace-feasible designs of the coarse grid on the ``joint_step`` lattice,
+    plus ``extra`` designs (the PSO's and the grid's best, which lie off that lattice)."""
+    x = grid_table.loc[grid_table.feasible, ["k", "i1", "i0"]].to_numpy()
+    on_lattice = np.all(np.abs(x / s.joint_step - np.round(x / s.joint_step)) < 1e-6, axis=1)
+    x = np.unique(np.vstack([x[on_lattice]] + [[d.k, d.i1, d.i0] for d in extra]), axis=0)
+    if x.shape[0] == 0:
+        return {"joint_lower_bound_kwh": None, "n_designs": 0, "resolution": s.joint_step}
+    jb = joint_lower_bound(objective.cycles, objective.vehicle, objective.mg1, objective.mg2, x, objective.strategy,
+                           s.dp_speeds, costs, batch=s.dp_batch, max_dp_designs=s.max_dp_designs,
+                           progress=ctx.options.progress)
+    k, i1, i0 = (float(v) for v in jb.best_design)
+    return {
+        "joint_lower_bound_kwh": jb.lower_bound_j / J_PER_KWH,
+        "exact": jb.exact,
+        "best_dp_design": {"k": k, "i1": i1, "i0": i0, "dp_energy_kwh": jb.best_dc_energy_j / J_PER_KWH,
+                           "per_cycle_kwh": {n: v / J_PER_KWH for n, v in jb.best_per_cycle_j.items()}},
+        "n_designs": int(x.shape[0]),
+        "n_dp_solved": jb.n_dp,
+        "resolution": s.joint_step,
+    }
+
+
+def run(ctx: StudyContext) -> StudyResult:
+    s = sizes(ctx)
+    objective = build_objective(ctx)
+    pso, pso_run = _pso_design(ctx, objective)
+    grid = run_refined_grid(objective, s.grid_step, s.coarse_step, s.window, s.n_best, progress=ctx.options.progress)
+    design_gap = 100.0 * (pso["energy_kwh"] - grid.best_energy_kwh) / grid.best_energy_kwh
+    design = PlanetaryDesign(pso["k"], pso["i1"], pso["i0"])
+    per_cycle, costs = _control_level(ctx, objective, design, s.dp_speeds)
+    rule_total = sum(c["rule_energy_kwh"] for c in per_cycle.values())
+    dp_total = sum(c["dp_energy_kwh"] for c in per_cycle.values())
+    control_gap = 100.0 * (rule_total - dp_total) / rule_total
+    joint = _joint(ctx, objective, grid.coarse.table if grid.coarse is not None else grid.table, s, costs,
+                   [design, grid.best])
+    grid_dict = grid.as_dict()
+    for block, d in ((pso, design), (grid_dict, grid.best)):
+        block["mg1_ratio"] = float(mg1_ratio(d.k, d.i0))  # i0·(1+k), eq. (1)
+        block["mg2_ratio"] = float(mg2_ratio(d.k, d.i1, d.i0))  # i0·i1·(1+k)/k, eq. (3)
+
+    results = {
+        "pso": pso,
+        "grid": grid_dict | {"coarse_resolution": grid.coarse_resolution, "window": grid.window,
+                                   "n_best": grid.n_best},
+        "design_gap_pct": design_gap,
+        "design_delta": {key: pso[key] - getattr(grid.best, key) for key in ("k", "i1", "i0")},
+        "rule_energy_kwh": rule_total,
+        "dp_energy_kwh": dp_total,
+        "control_gap_pct": control_gap,
+        "per_cycle": per_cycle,
+        "joint_lower_bound_kwh": joint["joint_lower_bound_kwh"],
+        "joint_upper_bound_kwh": rule_total,
+        "joint": joint,
+        "objective": {
+            "cycles": objective.cycle_names,
+            "paper_cycles": ["China_CITY", "Zibo_suburban", "UDDS"],
+            "measure": objective.measure,
+            "energy_note": "pso/grid energy_kwh: DC-bus energy of the rule-based strategy summed over the cycles "
+                           "(eq. 17); rule/dp energies: DC-bus energy incl. the DP's transition costs",
+            "excused_steps": dict(zip(objective.cycle_names, objective.excused_steps.tolist(), strict=True)),
+        },
+        "dp_settings": {"n_speeds": s.dp_speeds, "transition_costs": costs.__dict__.copy(),
+                        "shortfall_penalty": DEFAULT_SHORTFALL_PENALTY},
+        "sizes": s.__dict__.copy(),
+        "quick": ctx.quick,
+        "seed": ctx.seed,
+    }
+    tables = {"pso_vs_dp": _table(results, grid.best)}
+    if pso_run is not None:
+        tables["pso_convergence"] = pso_run.history.copy()
+    summary = [
+        f"PSO k={pso['k']:.3f}, i1={pso['i1']:.3f}, i0={pso['i0']:.3f}: {pso['energy_kwh']:.4f} kWh; grid "
+        f"k={grid.best.k:g}, i1={grid.best.i1:g}, i0={grid.best.i0:g}: {grid.best_energy_kwh:.4f} kWh "
+        f"(design gap {design_gap:+.3f} %)",
+        f"rule {rule_total:.4f} vs DP {dp_total:.4f} kWh (control gap {control_gap:.2f} %); joint lower bound "
+        + (f"{joint['joint_lower_bound_kwh']:.4f} kWh" if joint["joint_lower_bound_kwh"] is not None else "n/a"),
+    ]
+    return StudyResult(NAME, results, tables, summary)
+
+
+def _table(r: dict, grid_best: PlanetaryDesign) -> pd.DataFrame:
+    """One tidy table: design level (PSO vs grid), control level per cycle (rule vs DP), joint bounds."""
+    rows = []
+    pso, grid = r["pso"], r["grid"]
+    for key in ("k", "i1", "i0"):
+        rows.append({"level": "design", "item": key, "cycle": "", "candidate": pso[key], "reference": grid[key],
+                     "gap_pct": None, "unit": "-", "note": "candidate: PSO; reference: grid optimum"})
+    rows.append({"level": "design", "item": "energy", "cycle": "+".join(r["objective"]["cycles"]),
+                 "candidate": pso["energy_kwh"], "reference": grid["energy_kwh"], "gap_pct": r["design_gap_pct"],
+                 "unit": "kWh", "note": "rule-based + optimal split, DC-bus energy (eq. 17)"})
+    for name, c in r["per_cycle"].items():
+        rows.append({"level": "control", "item": "energy", "cycle": name, "candidate": c["rule_energy_kwh"],
+                     "reference": c["dp_energy_kwh"], "gap_pct": c["control_gap_pct"], "unit": "kWh",
+                     "note": f"candidate: rule-based ({c['rule_shifts']} shifts); reference: DP ({c['dp_shifts']} "
+                             "shifts); DC-bus energy incl. transitions"})
+    rows.append({"level": "control", "item": "energy", "cycle": "total", "candidate": r["rule_energy_kwh"],
+                 "reference": r["dp_energy_kwh"], "gap_pct": r["control_gap_pct"], "unit": "kWh",
+                 "note": "PSO design"})
+    lower, upper = r["joint_lower_bound_kwh"], r["joint_upper_bound_kwh"]
+    rows.append({"level": "joint", "item": "energy", "cycle": "total", "candidate": upper, "reference": lower,
+                 "gap_pct": None if lower is None else 100.0 * (upper - lower) / upper, "unit": "kWh",
+                 "note": "candidate: PSO design + rule (upper bound); reference: lowest DP energy over the "
+                         f"{r['joint']['resolution']:g} design lattice and the PSO and grid designs (lower bound)"})
+    return pd.DataFrame(rows)
