@@ -70,7 +70,7 @@ class GridResult:
     def as_dict(self) -> dict:
         return {"k": self.best.k, "i1": self.best.i1, "i0": self.best.i0, "energy_kwh": self.best_energy_kwh,
                 "per_cycle_kwh": self.best_per_cycle_kwh, "n_grid": self.n_grid, "n_simulated": self.n_simulated,
-                "resolution": self.resolution, "elapsed_s": self.elapsed_s}
+                "resolution": self.resolution}  # elapsed_s stays out: results.json is seed-deterministic
 
 
 def evaluate_designs(
