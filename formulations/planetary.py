@@ -45,6 +45,24 @@ def mg2_mode(k, i1, omega_c, torque_c):
     return ratio * omega_c, torque_c / ratio
 
 
+def carrier_torque_from_mg1(k, torque_mg1):
+    """Eq. (2) (and eq. 6's MG1 side) read backwards: carrier torque (1+k)·T_MG1."""
+    return (1.0 + k) * torque_mg1
+
+
+def carrier_torque_from_mg2(k, i1, torque_mg2):
+    """Eq. (4) (and eq. 6's MG2 side) read backwards: carrier torque i1·(1+k)·T_MG2/k."""
+    return i1 * (1.0 + k) / k * torque_mg2
+
+
+def single_mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel):
+    """Largest carrier torque of MG1 mode and of MG2 mode at carrier speed ``omega_c``, N·m (the
+    envelopes through eqs 1-4; 0 where the motor would exceed its maximum speed)."""
+    w1, _ = mg1_mode(k, omega_c, 0.0)
+    w2, _ = mg2_mode(k, i1, omega_c, 0.0)
+    return carrier_torque_from_mg1(k, mg1.max_torque_nm(w1)), carrier_torque_from_mg2(k, i1, mg2.max_torque_nm(w2))
+
+
 def coupling_torques(k, i1, torque_c):
     """Eq. (6): in speed coupling T_MG1 = T_c/(1+k) and T_MG2 = k·T_c/(i1·(1+k)) together."""
     return torque_c / (1.0 + k), k * torque_c / (i1 * (1.0 + k))

@@ -48,8 +48,7 @@ from formulations.planetary import (
     DualMotorPowertrain,
     SingleMotorPowertrain,
     coupling_torques,
-    mg1_mode,
-    mg2_mode,
+    single_mode_capacities_nm,
     wheel_torque_nm,
 )
 from formulations.transmission import adhesion_force_n, coupled_max_speed_kmh, grade_from_force, single_max_speed_kmh
@@ -123,11 +122,8 @@ def carrier_capacity_nm(
         return powertrain.motor.max_torque_nm(omega_c)[None]
     mg1, mg2 = powertrain.mg1, powertrain.mg2
     k, i1 = powertrain.column("k"), powertrain.column("i1")
-    w1, _ = mg1_mode(k, omega_c, 0.0)
-    w2, _ = mg2_mode(k, i1, omega_c, 0.0)
     cap = np.empty((3,) + v.shape)
-    cap[0] = (1.0 + k) * mg1.max_torque_nm(w1)  # eq. (2) at MG1's envelope
-    cap[1] = i1 * (1.0 + k) / k * mg2.max_torque_nm(w2)  # eq. (4) at MG2's envelope
+    cap[0], cap[1] = single_mode_capacities_nm(k, i1, omega_c, mg1, mg2)  # eqs (1)-(4) at the envelopes
     need = np.ones(v.shape, dtype=bool)
     if prune:
         t1_peak, t2_peak = coupling_torques(k, i1, 1.0)  # eq. (6) per unit carrier torque

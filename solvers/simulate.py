@@ -30,6 +30,7 @@ from formulations.planetary import (
     carrier_torque_nm,
     mg1_mode,
     mg2_mode,
+    single_mode_capacities_nm,
 )
 from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle, road_load_force_n
@@ -179,8 +180,7 @@ def simulate_dual(
     w1_single, _ = mg1_mode(k, omega_c, torque_c)
     w2_single, _ = mg2_mode(k, i1, omega_c, torque_c)
     cap = np.zeros((3,) + shape)
-    cap[MODE_MG1] = (1.0 + k) * mg1.max_torque_nm(w1_single)
-    cap[MODE_MG2] = i1 * (1.0 + k) / k * mg2.max_torque_nm(w2_single)
+    cap[MODE_MG1], cap[MODE_MG2] = single_mode_capacities_nm(k, i1, omega_c, mg1, mg2)
     speed_ok = np.zeros((3,) + shape, dtype=bool)
     speed_ok[MODE_MG1] = np.abs(w1_single) <= mg1.spec.max_speed_rad_s
     speed_ok[MODE_MG2] = np.abs(w2_single) <= mg2.spec.max_speed_rad_s

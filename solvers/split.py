@@ -16,7 +16,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from formulations.motor import MotorModel
-from formulations.planetary import coupling_mg2_speed, coupling_speed_bounds, coupling_torques
+from formulations.planetary import (
+    carrier_torque_from_mg1,
+    carrier_torque_from_mg2,
+    coupling_mg2_speed,
+    coupling_speed_bounds,
+    coupling_torques,
+)
 
 SPLIT_METHODS = ("grid", "casadi", "cvxpy")
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
@@ -174,6 +180,7 @@ def coupling_torque_capacity_nm(mg1: MotorModel, mg2: MotorModel, k, i1, omega_c
     k, i1, omega_c = (np.asarray(a, dtype=float).ravel() for a in np.broadcast_arrays(k, i1, omega_c))
     w1 = mg1.spec.max_speed_rad_s * np.linspace(-1.0, 1.0, n_points)[None, :]
     w2 = coupling_mg2_speed(k[:, None], i1[:, None], omega_c[:, None], w1)
-    cap = np.minimum((1.0 + k[:, None]) * mg1.max_torque_nm(w1), i1[:, None] * (1.0 + k[:, None]) / k[:, None]
-                     * mg2.max_torque_nm(w2))
+    kc, i1c = k[:, None], i1[:, None]
+    cap = np.minimum(carrier_torque_from_mg1(kc, mg1.max_torque_nm(w1)),
+                     carrier_torque_from_mg2(kc, i1c, mg2.max_torque_nm(w2)))
     return cap.max(axis=1)
