@@ -67,12 +67,74 @@ def test_readme_user_path_own_car_own_cycle_and_pso(tmp_path):
     assert (tmp_path / "build-mycar" / "report.tex").is_file()
 
 
-def test_quick_run_is_byte_identical_for_a_seed(tmp_path):
-    outs = []
-    for name in ("a", "b"):
-        done = _cli(["studies.reproduce_tables", "--quick", "--no-pdf", "--no-progress", "--seed", "3", "--out",
-                     str(tmp_path / name)], tmp_path, timeout=600)
-        assert done.returncode == 0, done.stderr
-        outs.append((tmp_path / name / "results.json").read_bytes())
-    assert outs[0] == outs[1]
-    assert json.loads(outs[0])["run"]["seed"] == 3
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory) -> Path:
+    """``reproduce_tables --quick`` as CI runs it: every study, the report, the PDF when TeX is there."""
+    out = tmp_path_factory.mktemp("quick") / "build"
+    done = _cli(["studies.reproduce_tables", "--quick", "--no-progress", "--seed", "3", "--out", str(out)], out.parent,
+                timeout=900)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def test_quick_run_is_byte_identical_for_a_seed(quick_run, tmp_path):
+    again = tmp_path / "again"
+    done = _cli(["studies.reproduce_tables", "--quick", "--no-pdf", "--no-progress", "--seed", "3", "--out",
+                 str(again)], tmp_path, timeout=900)
+    assert done.returncode == 0, done.stderr
+    assert (again / "results.json").read_bytes() == (quick_run / "results.json").read_bytes()
+    assert json.loads((again / "results.json").read_text())["run"]["seed"] == 3
+
+
+def test_quick_run_writes_every_table_figure_and_the_report(quick_run):
+    from report.compile import tex_engine
+    from report.registry import FIGURES, TABLES
+    from studies.reproduce_tables import STUDIES
+
+    results = json.loads((quick_run / "results.json").read_text())
+    assert set(STUDIES) <= set(results)  # every study ran and filled its key
+    for stem in set(TABLES) | set(FIGURES):
+        assert (quick_run / "tables" / f"{stem}.csv").is_file(), stem
+    for stem in FIGURES:
+        assert (quick_run / "figures" / f"{stem}.png").stat().st_size > 5000, stem
+    assert (quick_run / "report.tex").is_file()
+    if tex_engine() is not None:
+        assert (quick_run / "report.pdf").read_bytes()[:5] == b"%PDF-"
+
+
+def test_numbers_in_the_latex_tables_equal_the_results(quick_run):
+    """Each number printed in a LaTeX table equals its CSV cell to the printed precision, and the CSV
+    cells that results.json also holds equal it (Table 7, Table 5, relaxation)."""
+    import pandas as pd
+    from test_report import parse_number, tex_tables
+
+    from report.latex import latex_escape
+
+    tables = tex_tables((quick_run / "report.tex").read_text())
+    assert {"table7_energy", "table5_transmission", "relaxation", "table3_cycle_stats"} <= set(tables)
+    for stem, (columns, rows) in tables.items():
+        frame = pd.read_csv(quick_run / "tables" / f"{stem}.csv")
+        assert len(rows) == len(frame), stem
+        for row, (_, record) in zip(rows, frame.iterrows(), strict=True):
+            for col, cell in zip(columns, row, strict=False):
+                value = record[col]
+                if isinstance(value, str):
+                    assert cell in (latex_escape(value), "yes", "no") or cell.startswith(latex_escape(value)[:8]), \
+                        (stem, col, cell)
+                elif pd.isna(value):
+                    assert cell in ("--", ""), (stem, col, cell)
+                elif isinstance(value, (bool, np.bool_)):
+                    assert cell == ("yes" if value else "no")
+                else:
+                    got, tol = parse_number(cell)
+                    assert abs(got - float(value)) <= tol + 1e-12, (stem, col, cell, value)
+    results = json.loads((quick_run / "results.json").read_text())
+    t7 = pd.read_csv(quick_run / "tables" / "table7_energy.csv").set_index("cycle")
+    for cycle, entry in results["energy_comparison"].items():
+        for key in ("single_kwh", "dual_kwh", "saving_pct", "single_final_soc", "dual_final_soc"):
+            assert t7.loc[cycle, key] == pytest.approx(entry[key], rel=1e-9), (cycle, key)
+    relax = pd.read_csv(quick_run / "tables" / "relaxation.csv").set_index("cycle")
+    for cycle, entry in results["relaxation"].items():
+        assert relax.loc[cycle, "gap_pct"] == pytest.approx(entry["gap_pct"], rel=1e-9)
+    t5 = pd.read_csv(quick_run / "tables" / "table5_transmission.csv").set_index("item")
+    assert t5.loc["Maximum speed", "ours_primary"] == pytest.approx(results["transmission"]["primary"]["max_speed_kmh"])
