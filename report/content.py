@@ -146,6 +146,26 @@ def _energy(e: dict) -> Latex | None:
     return join(["Energy (Table 7, dual-motor saving): ", join(items, sep="; "), ". ", verdict])
 
 
+def _sensitivity(rows: list, results: dict) -> Latex | None:
+    """Per motor model and regeneration setting: the dual-motor saving on each cycle, whether it saves,
+    and the paper's savings for comparison (energy_sensitivity rows of the energy study)."""
+    rows = [r for r in rows if isinstance(r, dict) and is_number(r.get("saving_pct"))]
+    if not rows:
+        return None
+    paper = {name: _paper_saving(v) for name, v in _energy_entries(results.get("energy_comparison") or {}).items()}
+    groups: dict[tuple[str, bool], list[dict]] = {}
+    for r in rows:
+        groups.setdefault((str(r.get("motor_model")), bool(r.get("regen"))), []).append(r)
+    items = []
+    for (model, regen), group in groups.items():
+        cells = join([join([g["cycle"], " ", _n(g["saving_pct"], ".1f"), NB, "%"]) for g in group], sep=", ")
+        saves = sum(g["saving_pct"] > 0 for g in group)
+        items.append(join([Latex(r"\texttt{"), model, Latex("}"), " (regeneration ", "on" if regen else "off",
+                           "): ", cells, f"; saves on {saves} of {len(group)}"]))
+    ref = join([join([n, " ", _n(v, ".1f"), NB, "%"]) for n, v in paper.items() if v is not None], sep=", ")
+    return join(["Saving under each motor model: ", join(items, sep="; "), ". The paper reports ", ref, "."])
+
+
 def _pso_vs_dp(p: dict) -> Latex | None:
     parts: list[Any] = []
     if is_number(p.get("design_gap_pct")):
@@ -183,9 +203,10 @@ def _pareto(p: Any) -> Latex | None:
 
 HEADLINE = (
     ("sizing", _sizing), ("cycle_stats", _cycle_stats), ("motor_matching", _motor_matching),
-    ("transmission", _transmission), ("energy_comparison", _energy), ("relaxation", _relaxation),
-    ("pso_vs_dp", _pso_vs_dp), ("performance", _performance), ("pareto", _pareto),
+    ("transmission", _transmission), ("energy_comparison", _energy), ("energy_sensitivity", _sensitivity),
+    ("relaxation", _relaxation), ("pso_vs_dp", _pso_vs_dp), ("performance", _performance), ("pareto", _pareto),
 )
+_NEEDS_ALL_RESULTS = {_sensitivity}
 
 
 def headline(results: dict) -> list[Latex]:
@@ -194,7 +215,7 @@ def headline(results: dict) -> list[Latex]:
     for key, sentence in HEADLINE:
         block = results.get(key)
         if isinstance(block, (dict, list)) and block:
-            text = sentence(block)
+            text = sentence(block, results) if sentence in _NEEDS_ALL_RESULTS else sentence(block)
             if text:
                 out.append(text)
     return out

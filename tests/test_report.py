@@ -360,3 +360,18 @@ def test_pdflatex_fallback_builds_the_pdf(tmp_path):
     pdf, log = compile_pdf(out / "report.tex", log=lambda s: None, engine="pdflatex")
     assert pdf.read_bytes()[:5] == b"%PDF-"
     assert "undefined references" not in log.read_text(errors="replace")
+
+
+def test_headline_states_the_saving_under_each_motor_model():
+    from report.content import headline
+
+    rows = [
+        {"motor_model": "param-pm100", "regen": True, "cycle": "NEDC", "saving_pct": -0.5},
+        {"motor_model": "param-pm100", "regen": True, "cycle": "UDDS", "saving_pct": 0.3},
+        {"motor_model": "map-pm49", "regen": False, "cycle": "NEDC", "saving_pct": 2.6},
+    ]
+    results = _results() | {"energy_sensitivity": rows}
+    text = next(h for h in headline(results) if "each motor model" in h)
+    assert r"\texttt{param-pm100} (regeneration on): NEDC $-$0.5~\%, UDDS 0.3~\%; saves on 1 of 2" in text
+    assert r"\texttt{map-pm49} (regeneration off): NEDC 2.6~\%; saves on 1 of 1" in text
+    assert "The paper reports NEDC 5.0~\\%, UDDS 7.6~\\%" in text
