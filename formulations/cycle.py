@@ -222,19 +222,27 @@ def _is_position_log(path: Path) -> bool:
     return not set(REQUIRED_COLUMNS) <= header and bool(header & {"lat", "latitude", "lon", "longitude", "lng"})
 
 
+def read_csv_strings(path: Path, expected: str) -> pd.DataFrame:
+    """A CSV file as strings with stripped column names, blank lines kept as rows (so row i is line
+    i + 2 of the file, whatever blank lines it has); an :class:`InputError` if it is empty or unreadable.
+    ``expected`` says what the file should hold, for the message."""
+    try:
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, skip_blank_lines=False)
+    except pd.errors.EmptyDataError:
+        raise InputError(f"{path}: file is empty (expected {expected})") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not a readable CSV file ({str(exc).strip().splitlines()[0]})") from None
+    frame.columns = [str(c).strip() for c in frame.columns]
+    return frame
+
+
 def read_cycle_csv(path: str | Path, name: str | None = None) -> DriveCycle:
     """Read and validate a cycle CSV (header ``time_s,speed_kmh``, optional ``grade_pct``)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: cycle file not found")
-    try:
-        # keep blank lines so that reported line numbers match the file; trailing ones are dropped
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, skip_blank_lines=False)
-    except pd.errors.EmptyDataError:
-        raise InputError(f"{path}: file is empty (expected a header 'time_s,speed_kmh' and rows)") from None
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not a readable CSV file ({str(exc).splitlines()[0]})") from None
-    frame.columns = [c.strip() for c in frame.columns]
+    frame = read_csv_strings(path, "a header 'time_s,speed_kmh' and rows")
+    # trailing blank lines are dropped; blank lines inside stay and are reported as empty values
     blank = (frame.fillna("").astype(str).apply(lambda col: col.str.strip()) == "").all(axis=1).to_numpy()
     n_rows = len(frame) - int(np.argmax(~blank[::-1])) if (~blank).any() else 0
     frame = frame.iloc[:n_rows]

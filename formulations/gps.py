@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from formulations.cycle import MAX_ACCEL_MS2, MAX_SPEED_KMH, DriveCycle, validate_trace
+from formulations.cycle import MAX_ACCEL_MS2, MAX_SPEED_KMH, DriveCycle, read_csv_strings, validate_trace
 from formulations.errors import InputError
 from formulations.units import kmh_to_ms, ms_to_kmh
 
@@ -252,13 +252,7 @@ def read_csv_log(path: str | Path, *, date_glitches: str = "drop", speed_column:
     if date_glitches not in ("drop", "error"):
         raise InputError(f"date_glitches must be 'drop' or 'error', got {date_glitches!r}")
     path = Path(path)
-    try:
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, skip_blank_lines=False)
-    except pd.errors.EmptyDataError:
-        raise InputError(f"{path}: file is empty (expected a header with time and lat/lon or speed columns)") from None
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not a readable CSV file ({_one_line(exc)})") from None
-    frame.columns = [str(c).strip() for c in frame.columns]
+    frame = read_csv_strings(path, "a header with time and lat/lon or speed columns")
     lines = np.arange(len(frame)) + 2  # line 1 is the header; blank lines are kept as rows, then dropped
     blank = (frame.apply(lambda col: col.str.strip()) == "").all(axis=1).to_numpy() if len(frame.columns) else []
     if len(frame):
