@@ -51,7 +51,7 @@ def design_cycle_ms(n_designs: int, cycle: str, repeat: int) -> float:
 
 
 def bench_split(quick: bool) -> dict[str, float | None]:
-    """Time of each split solver on a whole UDDS (issue: explicit programs).
+    """Time of each split solver (eq. 26) on a whole UDDS.
 
     The batch: every speed-coupling step of the rule-based simulation of the paper's optimised
     design (2.4, 1.8, 4.1) on UDDS, at the demanded carrier torque. ``split_*_udds_s``: one solve with
@@ -89,7 +89,7 @@ def bench_split(quick: bool) -> dict[str, float | None]:
 
 
 def bench_pso(quick: bool) -> dict[str, float | None]:
-    """PSO wall time with the paper's settings (issue: PSO and DP): 50 particles x 100 iterations over
+    """PSO wall time with the paper's settings (also with ``--quick``): 50 particles x 100 iterations over
     the objective's three cycles (China_CITY's stand-in, Zibo_suburban, UDDS), one run (seed 0), no
     progress bar; the objective's set-up (cycles loaded, road load) is outside the timing."""
     from solvers.objective import DesignObjective
@@ -104,7 +104,7 @@ def bench_pso(quick: bool) -> dict[str, float | None]:
 
 
 def bench_dp(quick: bool) -> dict[str, float | None]:
-    """DP time on UDDS, 3 modes × 61 MG1 speeds (issue: PSO and DP): the paper's optimised design,
+    """DP time on UDDS, 3 modes × 61 MG1 speeds: the paper's optimised design,
     rule-based trajectory + states + backward recursion + forward pass (best of the repeats); the two
     parts separately: the states' operating points and costs, and the recursion over time."""
     from formulations.transmission import PAPER_OPTIMIZED_DESIGN as d
@@ -128,8 +128,8 @@ def bench_dp(quick: bool) -> dict[str, float | None]:
 
 
 def bench_grid(quick: bool) -> dict[str, float | None]:
-    """Exhaustive design-grid throughput, designs per second (issue: PSO and DP): the 0.2 grid over the
-    PSO's box on the objective's three cycles; ``grid_designs_per_s`` counts simulated designs (those
+    """Exhaustive design-grid throughput, designs per second: the 0.2 grid (0.25 with ``--quick``) over
+    the PSO's box on the objective's three cycles; ``grid_designs_per_s`` counts simulated designs (those
     passing (19)-(21)), ``grid_points_per_s`` every grid point (the pre-filtered ones included)."""
     from solvers.grid import run_grid
     from solvers.objective import DesignObjective

@@ -16,6 +16,7 @@ import pandas as pd
 
 from formulations.data_paths import COMPONENTS_DIR
 from formulations.errors import InputError
+from formulations.units import S_PER_H
 
 CELLS = {
     # name: (file, nominal capacity Ah, description)
@@ -61,22 +62,22 @@ class BatteryPack:
     n_series: int = 98
     capacity_ah: float = 145.0
     nominal_voltage_v: float = 360.0
-    soc_min: float = 0.05
-    soc_max: float = 1.0
 
     def __post_init__(self) -> None:
         if self.n_series < 1 or self.capacity_ah <= 0 or self.nominal_voltage_v <= 0:
-            raise InputError("battery: n_series, capacity_ah and nominal_voltage_v must be positive")
-        if not 0.0 <= self.soc_min < self.soc_max <= 1.0:
-            raise InputError("battery: need 0 ≤ soc_min < soc_max ≤ 1")
+            raise InputError(
+                "battery: n_series (≥ 1), capacity_ah and nominal_voltage_v (> 0) must be positive, got "
+                f"{self.n_series!r}, {self.capacity_ah!r}, {self.nominal_voltage_v!r}"
+            )
 
     @property
     def nominal_energy_j(self) -> float:
         """U·C, J."""
-        return self.nominal_voltage_v * self.capacity_ah * 3600.0
+        return self.nominal_voltage_v * self.capacity_ah * S_PER_H
 
     @property
     def resistance_scale(self) -> float:
+        """R_pack/R_cell = n_s·C_cell/C_pack (dimensionless)."""
         return self.n_series * self.cell.capacity_ah / self.capacity_ah
 
     def ocv_v(self, soc):
@@ -88,10 +89,6 @@ class BatteryPack:
         r_dis = np.interp(soc, self.cell.soc, self.cell.r_dis_ohm)
         r_chg = np.interp(soc, self.cell.soc, self.cell.r_chg_ohm)
         return self.resistance_scale * np.where(charging, r_chg, r_dis)
-
-    def max_discharge_power_w(self, soc):
-        """Largest terminal power the Rint model can give, ``U_oc²/(4R)``, W."""
-        return self.ocv_v(soc) ** 2 / (4.0 * self.resistance_ohm(soc, False))
 
 
 def default_pack() -> BatteryPack:
@@ -115,15 +112,17 @@ class PackTrace:
 def simulate_pack(
     pack: BatteryPack, power_w, dt_s, soc_init: float, tol: float = 1e-13, max_iter: int = 50
 ) -> PackTrace:
-    """SOC by current integration, eqs (24)-(25): ``SOC_{k+1} = SOC_k − I_k·dt_k/(3600·C)``.
+    """SOC by current integration, eqs (24)-(25): ``SOC_{k+1} = SOC_k − I_k·dt_k/(3600·C)`` (C in Ah).
 
     OCV and R of each interval are taken at the SOC at its start. Solved as a fixed point over
     the whole cycle (vectorised; each sweep is a cumulative sum): the SOC trajectory is iterated
     until it changes by less than ``tol``, which gives the sequential (explicit) result.
     """
+    if not 0.0 < soc_init <= 1.0:
+        raise InputError(f"battery: soc_init must be in (0, 1], got {soc_init!r}")
     p = np.atleast_2d(np.asarray(power_w, dtype=float))
     dt = np.asarray(dt_s, dtype=float)
-    charge_as = 3600.0 * pack.capacity_ah
+    charge_as = S_PER_H * pack.capacity_ah
     charging = p < 0.0
     soc_start = np.full_like(p, soc_init)
     for sweep in range(1, max_iter + 1):  # noqa: B007 - the count is returned

@@ -17,8 +17,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from formulations.battery import CELLS, BatteryPack, load_cell
 from formulations.data_paths import DATA_DIR
 from formulations.errors import InputError
+from formulations.motor import DEFAULT_MOTOR_MODEL, MOTOR_MODELS, MotorSpec, make_motor
+from formulations.transmission import K_BOUNDS, PlanetaryDesign
+from formulations.units import W_PER_KW
+from formulations.vehicle import Vehicle
 
 CONFIG_DIR = DATA_DIR / "configs"
 DEFAULT_FILES = ("vehicle.toml", "motors.toml", "battery.toml", "strategy.toml", "study.toml")
@@ -27,8 +32,8 @@ INF = math.inf
 
 @dataclass(frozen=True)
 class Key:
-    """Schema of one key: type, allowed range (numbers: lo < v ≤ hi style given by ``open_lo``),
-    allowed choices (strings) and a unit/meaning for messages."""
+    """Schema of one key: type, allowed range for numbers (``lo ≤ v ≤ hi``, or ``lo < v ≤ hi`` with
+    ``open_lo``), allowed choices (strings) and what a non-number should be, for messages."""
 
     kind: type | tuple[type, ...]
     lo: float = -INF
@@ -44,7 +49,11 @@ class Key:
             left = "(" if self.open_lo else "["
             right = ")" if self.hi == INF else "]"
             noun = "an integer" if self.kind is int else "a number"
-            return f"{noun} in {left}{self.lo:g}, {self.hi:g}{right}"
+
+            def fmt(x: float) -> str:
+                return str(int(x)) if self.kind is int and math.isfinite(x) else f"{x:g}"
+
+            return f"{noun} in {left}{fmt(self.lo)}, {fmt(self.hi)}{right}"
         if self.kind is bool:
             return "true or false"
         return self.what or getattr(self.kind, "__name__", str(self.kind))
@@ -54,6 +63,7 @@ def _pos(what: str = "") -> Key:
     return Key(float, 0.0, INF, open_lo=True, what=what)
 
 
+_MOTOR_MODEL_CHOICES = (DEFAULT_MOTOR_MODEL, *(m for m in MOTOR_MODELS if m != DEFAULT_MOTOR_MODEL))
 _MOTOR = {
     "rated_power_kw": _pos(), "peak_power_kw": _pos(), "rated_torque_nm": _pos(), "max_torque_nm": _pos(),
     "rated_speed_rpm": _pos(), "max_speed_rpm": _pos(), "rotor_inertia_kg_m2": Key(float, 0.0, 10.0),
@@ -68,18 +78,17 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "cruise_speed_kmh": Key(float, 0.0, 300.0, True), "cruise_range_km": _pos(),
         "driven_axle_load_share": Key(float, 0.0, 1.0, True), "adhesion_coefficient": Key(float, 0.0, 2.0, True),
     },
-    "motors": {"model": Key(str, choices=("param-pm100", "param-pm25", "param-pm49", "map-pm25", "map-pm49",
-                                          "map-pm100", "ideal"))},
+    "motors": {"model": Key(str, choices=_MOTOR_MODEL_CHOICES)},
     "motors.mg1": _MOTOR, "motors.mg2": _MOTOR, "motors.baseline": _MOTOR,
     "battery": {
-        "cell": Key(str, choices=("samsung94", "saft6")), "n_series": Key(int, 1, 1000),
+        "cell": Key(str, choices=tuple(CELLS)), "n_series": Key(int, 1, 1000),
         "capacity_ah": _pos(), "nominal_voltage_v": _pos(), "soc_init": Key(float, 0.0, 1.0, True),
     },
     "strategy": {
         "mg1_max_speed_kmh": _pos(), "mg2_max_speed_kmh": _pos(), "hysteresis_kmh": Key(float, 0.0, 50.0),
         "regen": Key(bool), "split": Key(str, choices=("grid", "casadi", "cvxpy")), "split_points": Key(int, 2, 10001),
     },
-    "design": {"k": Key(float, 1.5, 4.0), "i1": _pos(), "i0": _pos(), "single_i0": _pos()},
+    "design": {"k": Key(float, *K_BOUNDS), "i1": _pos(), "i0": _pos(), "single_i0": _pos()},
     "study": {
         "objective_cycles": Key(list, what="a list of cycle names or CSV paths"),
         "pso_population": Key(int, 2, 100000), "pso_iterations": Key(int, 1, 100000),
@@ -125,9 +134,11 @@ def _check(section: str, key: str, value: Any, source: str) -> Any:
         low_ok = value > spec.lo if spec.open_lo else value >= spec.lo
         if not (math.isfinite(value) and low_ok and value <= spec.hi):
             raise InputError(f"{where}: must be {spec.describe()}, got {value!r}")
-    if key == "accel_targets" and not all(
-        isinstance(p, list) and len(p) == 2 and all(isinstance(x, (int, float)) and x > 0 for x in p) for p in value
-    ):
+    if key == "accel_targets" and not (value and all(
+        isinstance(p, list) and len(p) == 2
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0 for x in p)
+        for p in value
+    )):
         raise InputError(f"{where}: must be a list of [speed_kmh, time_s] pairs of positive numbers, got {value!r}")
     if key == "objective_cycles" and not (value and all(isinstance(x, str) and x for x in value)):
         raise InputError(f"{where}: must be a non-empty list of cycle names or CSV paths, got {value!r}")
@@ -192,38 +203,30 @@ def load_config(files: list[str | Path] | tuple = (), overrides: list[str] | tup
 
 
 # ----------------------------------------------------------------------------- builders
-def build_vehicle(cfg: Config):
-    from formulations.vehicle import Vehicle
-
+def build_vehicle(cfg: Config) -> Vehicle:
     v = cfg.section("vehicle")
     v["accel_targets"] = tuple(tuple(float(x) for x in pair) for pair in v["accel_targets"])
     return _built(lambda: Vehicle(**v), cfg, "vehicle")
 
 
-def build_motor_spec(cfg: Config, which: str):
+def build_motor_spec(cfg: Config, which: str) -> MotorSpec:
     """``which`` in mg1, mg2, baseline."""
-    from formulations.motor import MotorSpec
-
     m = cfg.section(f"motors.{which}")
     label = {"mg1": "MG1", "mg2": "MG2", "baseline": "baseline"}[which]
     return _built(
         lambda: MotorSpec(
-            label, m["rated_power_kw"] * 1e3, m["peak_power_kw"] * 1e3, m["rated_torque_nm"], m["max_torque_nm"],
-            m["rated_speed_rpm"], m["max_speed_rpm"], m["rotor_inertia_kg_m2"],
+            label, m["rated_power_kw"] * W_PER_KW, m["peak_power_kw"] * W_PER_KW, m["rated_torque_nm"],
+            m["max_torque_nm"], m["rated_speed_rpm"], m["max_speed_rpm"], m["rotor_inertia_kg_m2"],
         ),
         cfg, f"motors.{which}",
     )
 
 
 def build_motor(cfg: Config, which: str):
-    from formulations.motor import make_motor
-
     return make_motor(build_motor_spec(cfg, which), cfg.get("motors", "model"))
 
 
-def build_battery(cfg: Config):
-    from formulations.battery import BatteryPack, load_cell
-
+def build_battery(cfg: Config) -> BatteryPack:
     b = cfg.section("battery")
     return _built(
         lambda: BatteryPack(load_cell(b["cell"]), b["n_series"], b["capacity_ah"], b["nominal_voltage_v"]),
@@ -237,9 +240,7 @@ def build_strategy(cfg: Config):
     return _built(lambda: RuleBasedStrategy(**cfg.section("strategy")), cfg, "strategy")
 
 
-def build_design(cfg: Config):
-    from formulations.transmission import PlanetaryDesign
-
+def build_design(cfg: Config) -> PlanetaryDesign:
     d = cfg.section("design")
     return _built(lambda: PlanetaryDesign(d["k"], d["i1"], d["i0"]), cfg, "design")
 

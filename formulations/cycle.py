@@ -19,13 +19,14 @@ import pandas as pd
 
 from formulations.data_paths import CYCLES_DIR
 from formulations.errors import InputError
-from formulations.units import grade_pct_to_rad, kmh_to_ms, ms_to_kmh
+from formulations.units import W_PER_KW, grade_pct_to_rad, kmh_to_ms, ms_to_kmh
 from formulations.vehicle import Vehicle, road_load_force_n
 
 MAX_SPEED_KMH = 250.0
 MAX_ACCEL_MS2 = 10.0
 REQUIRED_COLUMNS = ("time_s", "speed_kmh")
 OPTIONAL_COLUMNS = ("grade_pct",)
+LOG_SUFFIXES = (".csv", ".gpx", ".json")  # a name with one of these suffixes is a file, never a cycle name
 
 # Paper names -> shipped files (data/cycles). WLTC is the variant that reproduces the paper.
 SHIPPED_CYCLES = {
@@ -183,8 +184,11 @@ def cycle_path(name: str) -> Path:
     if key is None and (CYCLES_DIR / f"{name.lower()}.csv").is_file():
         key = f"{name.lower()}.csv"
     if key is None:
+        from formulations.real_road import real_road_names
+
         raise InputError(
-            f"unknown cycle {name!r}: give a CSV file or one of {', '.join(shipped_cycle_names())}"
+            f"unknown cycle {name!r}: give a CSV file or one of {', '.join(shipped_cycle_names())} "
+            f"(or a GPS log, or a real-road stand-in: {', '.join(real_road_names())})"
         )
     return CYCLES_DIR / key
 
@@ -195,12 +199,13 @@ def load_cycle(name_or_path: str | Path, name: str | None = None) -> DriveCycle:
     (DESIGN §6). Errors name the file, the line and the column."""
     text = str(name_or_path)
     path = Path(text)
-    if not (path.suffix.lower() == ".csv" or path.exists()):
+    if not (path.suffix.lower() in LOG_SUFFIXES or path.exists()):
         if not any(k.lower() == text.lower() for k in SHIPPED_CYCLES):
             from formulations import real_road  # real-road stand-ins go through the log pipeline
 
             if real_road.is_real_road_name(text):
-                return real_road.load_real_road(text)
+                cycle = real_road.load_real_road(text)
+                return cycle.with_name(name) if name else cycle
         canonical = next((k for k in SHIPPED_CYCLES if k.lower() == text.lower()), text)
         path = cycle_path(text)
         name = name or canonical
@@ -347,7 +352,7 @@ def band_speeds_kmh(cycle: DriveCycle, band_kmh: tuple[float, float], moving_onl
 def power_share_pct(power_w: np.ndarray, band_kw: tuple[float, float]) -> float:
     """Share of samples whose demand power lies in lo ≤ P < hi (kW), %."""
     lo, hi = band_kw
-    p_kw = power_w / 1e3
+    p_kw = power_w / W_PER_KW
     return float(100.0 * np.mean((p_kw >= lo) & (p_kw < hi)))
 
 
@@ -390,7 +395,7 @@ def cycle_statistics(
         avg_speed_kmh=cycle.avg_speed_kmh,
         band_kmh=tuple(band_kmh),
         band_share_pct=band_share_pct(cycle, band_kmh),
-        max_power_kw=float(power.max() / 1e3),
+        max_power_kw=float(power.max() / W_PER_KW),
         power_band_kw=tuple(power_band_kw),
         power_share_pct=power_share_pct(power, power_band_kw),
     )

@@ -55,7 +55,7 @@ import pandas as pd
 
 from formulations.cycle import MAX_ACCEL_MS2, MAX_SPEED_KMH, DriveCycle, read_csv_strings, validate_trace
 from formulations.errors import InputError
-from formulations.units import kmh_to_ms, ms_to_kmh
+from formulations.units import KMH_PER_MS, kmh_to_ms, ms_to_kmh
 
 EARTH_RADIUS_M = 6371008.8  # IUGG mean Earth radius R1 = (2a + b)/3 of the WGS 84 ellipsoid, m
 
@@ -68,7 +68,9 @@ DEFAULT_SMOOTH_S = 5  # centred moving average window, samples at 1 Hz
 TIME_COLUMNS = ("time_s", "time", "timestamp", "datetime", "date_time", "utc")
 LAT_COLUMNS = ("lat", "latitude", "lat_deg")
 LON_COLUMNS = ("lon", "lng", "long", "longitude", "lon_deg")
-SPEED_COLUMNS = {"speed_kmh": 1.0, "speed": 1.0, "speed_ms": 3.6, "speed_mps": 3.6, "speed_m_s": 3.6}
+SPEED_COLUMNS = {  # name -> factor to km/h
+    "speed_kmh": 1.0, "speed": 1.0, "speed_ms": KMH_PER_MS, "speed_mps": KMH_PER_MS, "speed_m_s": KMH_PER_MS,
+}
 DATE_FORMAT = "%m/%d/%Y"  # a separate ``Date`` column (the Rabat logs: M/D/Y)
 
 
@@ -114,7 +116,7 @@ def haversine_m(lat1_deg, lon1_deg, lat2_deg, lon2_deg) -> np.ndarray:
 
 
 def read_log(path: str | Path, *, date_glitches: str = "drop", speed_column: str | None = None) -> LogRecords:
-    """Read a GPX (``.gpx``), CSV (``.csv``) or barefoot JSON (``.json``) log."""
+    """Read a GPX (``.gpx``), CSV (``.csv`` or ``.txt``) or barefoot JSON (``.json``) log."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: log file not found")
@@ -125,7 +127,7 @@ def read_log(path: str | Path, *, date_glitches: str = "drop", speed_column: str
         return read_barefoot_json(path)
     if suffix in (".csv", ".txt"):
         return read_csv_log(path, date_glitches=date_glitches, speed_column=speed_column)
-    raise InputError(f"{path}: unknown log format {suffix or '(no suffix)'!r} (expected .gpx, .csv or .json)")
+    raise InputError(f"{path}: unknown log format {suffix or '(no suffix)'!r} (expected .gpx, .csv, .txt or .json)")
 
 
 def read_gpx(path: str | Path) -> LogRecords:
@@ -549,10 +551,7 @@ def repair_fixes(
 def moving_average(values: np.ndarray, window: float) -> np.ndarray:
     """Centred moving average over ``window`` samples (rounded up to an odd count), ends padded with the end
     values; ``window`` ≤ 1 returns a copy."""
-    if not (window >= 0 and math.isfinite(window)):
-        raise InputError(f"smoothing window must be a finite number ≥ 0 s, got {window!r}")
-    n = int(math.ceil(window))
-    n += (n % 2 == 0) and n > 0
+    n = _odd_window(window)
     values = np.asarray(values, dtype=float)
     if n <= 1 or values.size < 2:
         return values.copy()
@@ -560,6 +559,14 @@ def moving_average(values: np.ndarray, window: float) -> np.ndarray:
     padded = np.pad(values, h, mode="edge")
     c = np.concatenate([[0.0], np.cumsum(padded)])
     return (c[n:] - c[:-n]) / n
+
+
+def _odd_window(window: float) -> int:
+    """The moving-average window in samples: ``window`` rounded up to an odd count (0 stays 0)."""
+    if not (window >= 0 and math.isfinite(window)):
+        raise InputError(f"smoothing window must be a finite number ≥ 0 s, got {window!r}")
+    n = int(math.ceil(window))
+    return n + 1 if n > 0 and n % 2 == 0 else n
 
 
 def dehold(
@@ -570,6 +577,8 @@ def dehold(
     Runs with a value below ``stop_speed_kmh`` keep their last sample as well (a stop stays flat); the last sample
     of the log is always kept. Returns the de-held speed at ``time_s`` and the number of held samples replaced.
     """
+    if not (math.isfinite(stop_speed_kmh) and stop_speed_kmh >= 0):
+        raise InputError(f"de-hold: stop_speed_kmh must be a finite number ≥ 0 km/h, got {stop_speed_kmh!r}")
     v = np.asarray(speed_kmh, dtype=float)
     first = np.concatenate([[True], v[1:] != v[:-1]])
     last = np.concatenate([v[1:] != v[:-1], [True]])
@@ -593,8 +602,7 @@ def _max_accel(time_s: np.ndarray, speed_kmh: np.ndarray) -> float:
 
 
 def _filter_name(smooth_s: float) -> str:
-    n = int(math.ceil(smooth_s))
-    n += (n % 2 == 0) and n > 0
+    n = _odd_window(smooth_s)
     return "no smoothing" if n <= 1 else f"centred moving average, {n} samples at 1 Hz (ends padded with the end value)"
 
 
@@ -613,7 +621,7 @@ def _check_processed(
             f"{label}: implausible speed {speed_kmh[i]:.1f} km/h (> {MAX_SPEED_KMH:g} km/h) at t = {grid[i]:g} s "
             f"(near {near(grid[i])})"
         )
-    accel = np.abs(np.diff(kmh_to_ms(speed_kmh)))
+    accel = np.abs(np.diff(kmh_to_ms(speed_kmh)) / np.diff(grid))
     if (accel > MAX_ACCEL_MS2).any():
         i = int(np.argmax(accel > MAX_ACCEL_MS2))
         raise InputError(

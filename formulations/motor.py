@@ -67,10 +67,14 @@ class MotorSpec:
             value = getattr(self, field_name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise InputError(f"motor {self.name}: {field_name} must be a positive number, got {value!r}")
-        if self.rotor_inertia_kg_m2 < 0:
-            raise InputError(f"motor {self.name}: rotor_inertia_kg_m2 must be ≥ 0")
+        inertia = self.rotor_inertia_kg_m2
+        if not (isinstance(inertia, (int, float)) and math.isfinite(inertia) and inertia >= 0):
+            raise InputError(f"motor {self.name}: rotor_inertia_kg_m2 must be a number ≥ 0, got {inertia!r}")
         if self.peak_power_w < self.rated_power_w or self.max_torque_nm < self.rated_torque_nm:
-            raise InputError(f"motor {self.name}: peak power/torque must be ≥ rated power/torque")
+            raise InputError(
+                f"motor {self.name}: peak power/torque must be ≥ rated power/torque (got {self.peak_power_w:g} W vs "
+                f"{self.rated_power_w:g} W, {self.max_torque_nm:g} N·m vs {self.rated_torque_nm:g} N·m)"
+            )
         if self.max_speed_rpm <= rad_s_to_rpm(self.corner_speed_rad_s):
             raise InputError(
                 f"motor {self.name}: max_speed_rpm {self.max_speed_rpm:g} must exceed the corner speed "
@@ -85,10 +89,6 @@ class MotorSpec:
     @property
     def max_speed_rad_s(self) -> float:
         return rpm_to_rad_s(self.max_speed_rpm)
-
-    @property
-    def rated_speed_rad_s(self) -> float:
-        return rpm_to_rad_s(self.rated_speed_rpm)
 
 
 # The paper's motors: Table 1 (single-motor baseline) and Table 6 (MG1, MG2).
@@ -167,6 +167,8 @@ def evaluate_polynomial(speed_abs, a0, a1, a2, a3):
 @cache
 def fitted_normalised_coefficients(donor: str, model: str = "M3", fit_points: str = "all") -> dict[str, float]:
     """Normalised loss coefficients of a donor map (fitted_loss_coefficients.csv)."""
+    if donor not in DONORS:
+        raise InputError(f"unknown motor loss donor {donor!r}; known: {', '.join(DONORS)}")
     table = pd.read_csv(COMPONENTS_DIR / "fitted_loss_coefficients.csv")
     row = table[(table.donor_map == DONORS[donor]) & (table.model == model) & (table.fit_points == fit_points)]
     if len(row) != 1:
@@ -214,7 +216,8 @@ class MotorModel:
         return np.asarray(torque_nm) * np.asarray(omega_rad_s) + self.loss_w(omega_rad_s, torque_nm)
 
     def efficiency(self, omega_rad_s, torque_nm):
-        """Motoring: mechanical/electrical; regenerating: electrical/mechanical (NaN where P = 0)."""
+        """η(ω, T) of eq. (23): motoring mechanical/electrical, regenerating electrical/mechanical (NaN where
+        both powers are 0)."""
         p_mech = np.asarray(torque_nm) * np.asarray(omega_rad_s)
         p_el = self.electrical_power_w(omega_rad_s, torque_nm)
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -34,25 +34,37 @@ def wheel_torque_nm(carrier_torque, i0, efficiency):
     return np.where(t_c >= 0.0, t_c * i0 * efficiency, t_c * i0 / efficiency)
 
 
+def _mg1_ratio(k):
+    """MG1 (sun) -> carrier ratio ω_MG1/ω_c = T_c/T_MG1 = 1+k: eqs (1)-(2) and eq. (6)'s MG1 side."""
+    return 1.0 + k
+
+
+def _mg2_ratio(k, i1):
+    """MG2 (ring via i1) -> carrier ratio ω_MG2/ω_c = T_c/T_MG2 = i1·(1+k)/k: eqs (3)-(4) and eq. (6)'s
+    MG2 side."""
+    return i1 * (1.0 + k) / k
+
+
 def mg1_mode(k, omega_c, torque_c):
     """Ring locked. Eq. (1): ω_MG1 = (1+k)·ω_c; eq. (2): T_MG1 = T_c/(1+k)."""
-    return (1.0 + k) * omega_c, torque_c / (1.0 + k)
+    ratio = _mg1_ratio(k)
+    return ratio * omega_c, torque_c / ratio
 
 
 def mg2_mode(k, i1, omega_c, torque_c):
     """Sun locked. Eq. (3): ω_MG2 = i1·(1+k)·ω_c/k; eq. (4): T_MG2 = k·T_c/(i1·(1+k))."""
-    ratio = i1 * (1.0 + k) / k
+    ratio = _mg2_ratio(k, i1)
     return ratio * omega_c, torque_c / ratio
 
 
 def carrier_torque_from_mg1(k, torque_mg1):
     """Eq. (2) (and eq. 6's MG1 side) read backwards: carrier torque (1+k)·T_MG1."""
-    return (1.0 + k) * torque_mg1
+    return _mg1_ratio(k) * torque_mg1
 
 
 def carrier_torque_from_mg2(k, i1, torque_mg2):
     """Eq. (4) (and eq. 6's MG2 side) read backwards: carrier torque i1·(1+k)·T_MG2/k."""
-    return i1 * (1.0 + k) / k * torque_mg2
+    return _mg2_ratio(k, i1) * torque_mg2
 
 
 def single_mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel):
@@ -64,8 +76,9 @@ def single_mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel):
 
 
 def coupling_torques(k, i1, torque_c):
-    """Eq. (6): in speed coupling T_MG1 = T_c/(1+k) and T_MG2 = k·T_c/(i1·(1+k)) together."""
-    return torque_c / (1.0 + k), k * torque_c / (i1 * (1.0 + k))
+    """Eq. (6): in speed coupling T_MG1 = T_c/(1+k) and T_MG2 = k·T_c/(i1·(1+k)) together (the torques
+    of eqs 2 and 4 at once)."""
+    return torque_c / _mg1_ratio(k), torque_c / _mg2_ratio(k, i1)
 
 
 def coupling_mg2_speed(k, i1, omega_c, omega_mg1):

@@ -17,6 +17,7 @@ from formulations.units import grade_pct_to_rad, kmh_to_ms, rad_to_grade_pct
 from formulations.vehicle import Vehicle, road_load_force_n
 
 K_BOUNDS = (1.5, 4.0)  # structural range of the planetary characteristic parameter (section 3.3.1)
+KMH_PER_RPM_M = 0.377  # eq. (13): u [km/h] = 0.377·r [m]·n [rpm]/i; 0.377 ≈ 2π·3.6/60, rounded as in the paper
 
 
 def validate_design(k, i1, i0) -> None:
@@ -55,21 +56,22 @@ def _traction_per_torque(vehicle: Vehicle) -> float:
 
 
 def grade_force_n(vehicle: Vehicle, grade_pct: float | None = None) -> float:
-    """m·g·(f·cos α + sin α) at the target grade (Table 1: 28 %), N."""
+    """m·g·(f·cos α + sin α) at the target grade (Table 1: 28 %), N: the road load (eq. 18 with grade)
+    without aero and inertia, as in (15) and (19)."""
     alpha = grade_pct_to_rad(vehicle.max_grade_pct if grade_pct is None else grade_pct)
-    return float(vehicle.weight_n * (vehicle.rolling_coefficient * np.cos(alpha) + np.sin(alpha)))
+    return float(road_load_force_n(vehicle, 0.0, grade_rad=alpha, moving=True))
 
 
 def ratio_bounds(vehicle: Vehicle, max_torque_nm: float, max_speed_rpm: float) -> tuple[float, float]:
     """Eq. (15): total-ratio interval [grade limit, top-speed limit] for one motor."""
     low = grade_force_n(vehicle) * _traction_per_torque(vehicle) / max_torque_nm
-    high = 0.377 * max_speed_rpm * vehicle.wheel_radius_m / vehicle.max_speed_kmh
+    high = KMH_PER_RPM_M * max_speed_rpm * vehicle.wheel_radius_m / vehicle.max_speed_kmh
     return low, high
 
 
 def min_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC) -> float:
-    """Lower bound of i0·(1+k) from (19): MG1 alone climbs the target grade."""
-    return grade_force_n(vehicle) * _traction_per_torque(vehicle) / mg1.max_torque_nm
+    """Lower bound of i0·(1+k) from (19): MG1 alone climbs the target grade (eq. 15's grade limit for MG1)."""
+    return ratio_bounds(vehicle, mg1.max_torque_nm, mg1.max_speed_rpm)[0]
 
 
 def adhesion_force_n(vehicle: Vehicle) -> float:
@@ -103,7 +105,7 @@ def coupled_max_speed_kmh(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC
     """
     k, i1, i0 = _as_arrays(k, i1, i0)
     carrier_rpm = mg1.max_speed_rpm / (1 + k) + k * mg2.max_speed_rpm / (i1 * (1 + k))
-    return 0.377 * carrier_rpm * vehicle.wheel_radius_m / i0
+    return KMH_PER_RPM_M * carrier_rpm * vehicle.wheel_radius_m / i0
 
 
 def constraint_values(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC):
@@ -157,22 +159,18 @@ def mg1_max_grade_pct(k, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC):
 
     Speed coupling cannot exceed it (its carrier torque is capped by MG1's share, eq. 6); MG2 mode
     can when ``i1/k > T_MG1,max/T_MG2,max`` — :mod:`solvers.performance` takes the best mode."""
-    force = mg1.max_torque_nm * (1 + np.asarray(k, float)) * np.asarray(i0, float) / _traction_per_torque(vehicle)
+    force = mg1.max_torque_nm * mg1_ratio(k, i0) / _traction_per_torque(vehicle)
     return grade_from_force(vehicle, force)
 
 
 def single_max_speed_kmh(vehicle: Vehicle, spec: MotorSpec, ratio: float = SINGLE_FINAL_DRIVE) -> float:
-    """Kinematic top speed of the single-motor car, km/h."""
-    return float(0.377 * spec.max_speed_rpm * vehicle.wheel_radius_m / ratio)
-
-
-def single_max_grade_pct(vehicle: Vehicle, spec: MotorSpec, ratio: float = SINGLE_FINAL_DRIVE) -> float:
-    return float(grade_from_force(vehicle, spec.max_torque_nm * ratio / _traction_per_torque(vehicle)))
+    """Kinematic top speed of the single-motor car (eq. 13 at the maximum speed), km/h."""
+    return float(spec.max_speed_rpm * speed_ratio_kmh_per_rpm(vehicle, ratio))
 
 
 def speed_ratio_kmh_per_rpm(vehicle: Vehicle, total_ratio):
     """Eq. (13): vehicle speed per motor rpm for a total ratio, ``u = 0.377·r·n/i`` (km/h/rpm)."""
-    return 0.377 * vehicle.wheel_radius_m / np.asarray(total_ratio, dtype=float)
+    return KMH_PER_RPM_M * vehicle.wheel_radius_m / np.asarray(total_ratio, dtype=float)
 
 
 def motor_rpm_at(vehicle: Vehicle, speed_kmh, total_ratio):

@@ -15,6 +15,7 @@ KMH_PER_MS = 3.6
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 J_PER_KWH = 3.6e6
 W_PER_KW = 1e3
+S_PER_H = 3600.0  # also A·s per A·h (charge) and J per W·h
 G_M_S2 = 9.81  # gravitational acceleration, m/s², as in the paper's formulas
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from formulations.errors import InputError
-from formulations.units import G_M_S2, KMH_PER_MS, grade_pct_to_rad, kmh_to_ms
+from formulations.units import G_M_S2, KMH_PER_MS, S_PER_H, grade_pct_to_rad, kmh_to_ms
 
 AIR_DENSITY_PAPER_KG_M3 = 2.0 * KMH_PER_MS**2 / 21.15  # ≈ 1.2255; reproduces C_D·A·u²/21.15
 
@@ -52,23 +52,26 @@ class Vehicle:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise InputError(f"vehicle: {name} must be a positive number, got {value!r}")
-        if not 0.0 <= self.rolling_coefficient < 0.1:
-            raise InputError(f"vehicle: rolling_coefficient must be in [0, 0.1), got {self.rolling_coefficient!r}")
+        if not 0.0 <= self.rolling_coefficient <= 0.1:
+            raise InputError(f"vehicle: rolling_coefficient must be in [0, 0.1], got {self.rolling_coefficient!r}")
         if not 0.0 < self.transmission_efficiency <= 1.0:
             raise InputError(
                 f"vehicle: transmission_efficiency must be in (0, 1], got {self.transmission_efficiency!r}"
             )
-        if not 1.0 <= self.rotating_mass_factor < 2.0:
-            raise InputError(f"vehicle: rotating_mass_factor must be in [1, 2), got {self.rotating_mass_factor!r}")
+        if not 1.0 <= self.rotating_mass_factor <= 2.0:
+            raise InputError(f"vehicle: rotating_mass_factor must be in [1, 2], got {self.rotating_mass_factor!r}")
         if not 0.0 < self.driven_axle_load_share <= 1.0:
             raise InputError(
                 f"vehicle: driven_axle_load_share must be in (0, 1], got {self.driven_axle_load_share!r}"
             )
         if not 0.0 <= self.max_grade_pct <= 100.0:
             raise InputError(f"vehicle: max_grade_pct must be in [0, 100], got {self.max_grade_pct!r}")
-        for speed_kmh, time_s in self.accel_targets:
-            if speed_kmh <= 0 or time_s <= 0:
-                raise InputError(f"vehicle: accel_targets must be positive (km/h, s) pairs, got {self.accel_targets!r}")
+        if not self.accel_targets or not all(
+            len(pair) == 2 and all(math.isfinite(x) and x > 0 for x in pair) for pair in self.accel_targets
+        ):
+            raise InputError(
+                f"vehicle: accel_targets must be one or more positive (km/h, s) pairs, got {self.accel_targets!r}"
+            )
 
     @property
     def weight_n(self) -> float:
@@ -116,6 +119,8 @@ def p_max_acceleration_w(
     inertia term is the paper's ``δ·m·v_m²·[1 − ((t_m − dt)/t_m)^x]/dt``. The paper does not state
     dt; ``step_s = 0.1 s`` reproduces its 77.5 kW. Rolling and aero at u_m are added.
     """
+    if not 0.0 < step_s < time_s:
+        raise InputError(f"eq. (8): need 0 < step_s < time_s, got step_s = {step_s!r} s, time_s = {time_s!r} s")
     v = kmh_to_ms(final_speed_kmh)
     inertia_power_w = (
         vehicle.rotating_mass_factor * vehicle.mass_kg * v**2
@@ -173,10 +178,12 @@ def size_battery(
 ) -> BatterySizing:
     """Eqs (11)-(12): ``U·C·ζ_SOC ≥ W_1`` with U = 360 V (98 × 3.7 V, as the paper rounds it) and
     ζ_SOC = 0.9; the chosen capacity rounds up to a multiple of ``rounding_ah`` (141.2 -> 145 Ah)."""
-    if pack_voltage_v <= 0 or not 0 < soc_window <= 1:
-        raise InputError("battery sizing: pack_voltage_v must be > 0 and soc_window in (0, 1]")
+    if not pack_voltage_v > 0:
+        raise InputError(f"battery sizing: pack_voltage_v must be > 0 V, got {pack_voltage_v!r}")
+    if not 0 < soc_window <= 1:
+        raise InputError(f"battery sizing: soc_window must be in (0, 1], got {soc_window!r}")
     energy_j = cruise_energy_j(vehicle)
-    capacity_ah = energy_j / 3600.0 / (pack_voltage_v * soc_window)
+    capacity_ah = energy_j / S_PER_H / (pack_voltage_v * soc_window)
     return BatterySizing(energy_j, pack_voltage_v, capacity_ah, round_up(capacity_ah, rounding_ah))
 
 

@@ -121,6 +121,13 @@ def _tables(registry: Registry, frames: dict[str, pd.DataFrame]) -> tuple[dict[s
     return items, appendix
 
 
+def _run_value(value: Any) -> str:
+    """A ``run`` entry of results.json as text: lists comma-separated (``none`` when empty)."""
+    if isinstance(value, list):
+        return ", ".join(str(v) for v in value) or "none"
+    return str(value)
+
+
 def context(results: dict, frames: dict[str, pd.DataFrame], out_dir: Path, log: Callable[[str], None] = print,
             registry: Registry | None = None) -> tuple[dict, list[Path]]:
     """The template context (and the figure files written)."""
@@ -148,7 +155,7 @@ def context(results: dict, frames: dict[str, pd.DataFrame], out_dir: Path, log: 
         "appendix": appendix,
         "provenance": provenance,
         "provenance_from_results": from_results,
-        "run_info": [(str(k), str(v)) for k, v in run_info.items()],
+        "run_info": [(str(k), _run_value(v)) for k, v in run_info.items()],
     }
     return ctx, written
 

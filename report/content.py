@@ -169,7 +169,9 @@ def _sensitivity(rows: list, results: dict) -> Latex | None:
 def _pso_vs_dp(p: dict) -> Latex | None:
     parts: list[Any] = []
     if is_number(p.get("design_gap_pct")):
-        parts += ["the PSO's design is ", _n(p["design_gap_pct"], ".2f"), NB, "% above the best of the design grid"]
+        gap = p["design_gap_pct"]
+        parts += ["the PSO's design is ", _n(abs(gap), ".2f"), NB, "% ", "below" if gap < 0 else "above",
+                  " the best of the design grid"]
     if is_number(p.get("control_gap_pct")):
         parts += ["; " if parts else "", "the rule-based controller is ", _n(p["control_gap_pct"], ".2f"),
                   NB, "% above dynamic programming"]

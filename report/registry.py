@@ -102,7 +102,6 @@ SECTIONS: tuple[Section, ...] = (
         r"Designs $(k, i_1, i_0)$ that no other design beats in both energy and 0--100~km/h time."),
         "pareto"),
 )
-SECTION_KEYS = tuple(s.key for s in SECTIONS)
 
 _DEV = L(r"$\Delta$")
 _SPEED = L("Average speed [km/h]")
@@ -224,8 +223,23 @@ TABLES: dict[str, TableSpec] = {s.stem: s for s in (
          Column("dual_kwh", L("Dual [kWh]"), ".3f"), Column("saving_pct", L(r"Saving [\%]"), ".1f")),
         notes=(("note", ""),), group_by="motor_model", max_rows=100,
     ),
-    TableSpec("relaxation", "relaxation", L(
-        r"Lower bound of the energy from the relaxation beside the rule-based controller, per cycle.")),
+    TableSpec(
+        "relaxation", "relaxation",
+        L(r"Lower bound of the energy from the relaxation (with the rule-based controller's number of mode "
+          r"changes as the shift budget) beside the rule-based controller, per cycle; the per-step minimum "
+          r"(no shift budget) bounds every controller. Gap: the rule-based energy above the bound, \%."),
+        (Column("cycle", L("Cycle"), "text"), Column("real_road_stand_in", L("Stand-in"), "text", align="c"),
+         Column("k", L("$k$"), ".2f", L("Design")), Column("i1", L("$i_1$"), ".2f", L("Design")),
+         Column("i0", L("$i_0$"), ".2f", L("Design")),
+         Column("rule_kwh", L("Rule-based [kWh]"), ".4f"),
+         Column("lower_bound_kwh", L("[kWh]"), ".4f", L("Bound, shift budget")),
+         Column("lp_kwh", L("LP [kWh]"), ".4f", L("Bound, shift budget")),
+         Column("gap_pct", L(r"gap [\%]"), "+.2f", L("Bound, shift budget")),
+         Column("oracle_kwh", L("[kWh]"), ".4f", L("Per-step minimum")),
+         Column("oracle_gap_pct", L(r"gap [\%]"), "+.2f", L("Per-step minimum")),
+         Column("shift_budget", L("Shift budget"), "int"), Column("certified", L("Certified"), "text", align="c")),
+        notes=(("energy_basis", "energy: "),),
+    ),
     TableSpec(
         "pso_vs_dp", "pso_vs_dp",
         L(r"PSO against the exhaustive design grid (design level), the rule-based controller against dynamic "
@@ -246,7 +260,9 @@ TABLES: dict[str, TableSpec] = {s.stem: s for s in (
          Column("dual_primary", L("value"), ".2f", L("Dual, primary")),
          Column("dual_primary_meets", L("met"), "text", L("Dual, primary"), "c"),
          Column("dual_optimized", L("value"), ".2f", L("Dual, optimised")),
-         Column("dual_optimized_meets", L("met"), "text", L("Dual, optimised"), "c")),
+         Column("dual_optimized_meets", L("met"), "text", L("Dual, optimised"), "c"),
+         Column("dual_pso", L("value"), ".2f", L("Dual, our PSO")),
+         Column("dual_pso_meets", L("met"), "text", L("Dual, our PSO"), "c")),
         hidden=("key",),
     ),
     TableSpec("pareto", "pareto", L(

@@ -48,7 +48,7 @@ Vectorised over the states and over a leading design axis; the only Python loop 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -57,8 +57,15 @@ from formulations.errors import InputError
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain, coupling_speed_bounds
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
-from solvers.simulate import ForcedPolicy, SimulationResult, WheelDemand, simulate_dual, wheel_demand
-from solvers.split import SplitProblem, solve_split_grid
+from solvers.simulate import (
+    ForcedPolicy,
+    SimulationResult,
+    WheelDemand,
+    regen_without_gain,
+    simulate_dual,
+    wheel_demand,
+)
+from solvers.split import SplitProblem, park_idle_sun, solve_split_grid
 from solvers.strategy import RuleBasedStrategy
 
 MODE_REST = -1  # pseudo-mode of the rotors at rest before and after the cycle (no shift counted)
@@ -195,7 +202,7 @@ def dp_states(
     problem = SplitProblem(mg1, mg2, kk.ravel(), ii1.ravel(), omega_c.ravel(), t1.ravel(), t2.ravel(), lo.ravel(),
                            hi.ravel(), ok.ravel())
     best = solve_split_grid(problem, n_points=strategy.split_points).omega_mg1.reshape(shape)
-    best = np.where(t1 == 0.0, np.clip(0.0, lo, hi), best)  # no torque: park the sun (as the simulator does)
+    best = park_idle_sun(t1, lo, hi, best)  # no torque: park the sun, as the simulator does
     if rule is not None:
         best = np.where(rule.mode == MODE_DUAL, rule.omega_mg1_rad_s, best)
     w1_dual = np.where(ok[..., None], np.concatenate([grid, best[..., None]], axis=-1), 0.0)
@@ -217,7 +224,7 @@ def dp_states(
                                             np.zeros((n_d, 2, n_t)))
         flat = w1_dual.reshape(n_d * n_t, n_s - 2)
         p_dual = problem.electrical_power_w(flat).reshape(n_d, n_t, n_s - 2)
-        p_dual = np.where((t1 < 0.0)[..., None] & (p_dual >= 0.0), 0.0, p_dual)
+        p_dual = np.where(regen_without_gain(t1[..., None], p_dual), 0.0, p_dual)  # T_MG1 has the sign of T_c
         w2_dual = problem.mg2_speed(flat).reshape(n_d, n_t, n_s - 2)
         w1 = np.concatenate([w1, w1_dual], axis=-1)
         w2 = np.concatenate([w2, w2_dual], axis=-1)
@@ -300,7 +307,6 @@ class DpResult:
     rule_penalty_j: np.ndarray
     rule_shifts: np.ndarray
     states: DpStates | None = None  # kept when asked (tests)
-    extras: dict = field(default_factory=dict)
 
     @property
     def dc_energy_j(self) -> np.ndarray:
@@ -520,6 +526,8 @@ def joint_lower_bound(
     x = np.atleast_2d(np.asarray(designs, dtype=float))
     if x.shape[0] == 0:
         raise InputError("joint lower bound: no designs")
+    if int(batch) != batch or batch < 1:
+        raise InputError(f"joint lower bound: batch must be a whole number ≥ 1, got {batch!r}")
     powertrain = DualMotorPowertrain(mg1, mg2, x[:, 0], x[:, 1], x[:, 2])
     costs = costs or TransitionCosts.for_powertrain(powertrain)
     demands = [wheel_demand(c, vehicle) for c in cycles]

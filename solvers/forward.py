@@ -6,9 +6,10 @@ One time step (default dt = 0.1 s; the cycle is interpolated linearly between it
 
 1. Driver: PI on the speed error ``e = v_ref − v`` with a feedforward of the reference
    acceleration over the next step and of the road load at the actual speed:
-   ``a_cmd = a_ref + K_p·e + K_i·∫e dt`` and ``F_dem = road_load_force_n(v, a_cmd)`` (eq. 18). The
-   integrator stops while traction is saturated (anti-windup) and is reset at standstill; with the
-   feedforward off it is a plain PI on the road-load-compensated car.
+   ``a_cmd = a_ref + K_p·e + K_i·∫e dt`` and ``F_dem = road_load_force_n(v, a_cmd)`` (eq. 18; rolling
+   and grade included from rest on, as the driver means to move). The integrator stops while
+   traction is saturated (anti-windup) and is reset at standstill; with the feedforward off it is a
+   plain PI on the road-load-compensated car.
 2. Accelerator (eq. 22, ``T_motor = AP·f(ω_motor)``): ``AP = F_dem/F_full(v̄)``, clipped to [0, 1],
    where ``F_full`` is the full-load envelope of :func:`solvers.performance.max_tractive_force_n`
    (the best of MG1, MG2 and speed coupling with both motors' envelopes and the planetary's torque
@@ -16,7 +17,8 @@ One time step (default dt = 0.1 s; the cycle is interpolated linearly between it
    by the motors' regeneration and the friction brakes (the brakes hold the car at standstill).
 3. Vehicle: ``v_{n+1} = v_n + dt·(F − F_road(v̄))/(δ·m)`` with ``v̄ = (v_n + v_{n+1})/2``, the
    interval scheme of DESIGN §2, solved by fixed-point iteration — so the interval's wheel force
-   is exactly the backward model's road load of the driven trace.
+   is exactly the backward model's road load of the driven trace. From rest, a force below the
+   rolling (and grade) resistance leaves the car at rest; a step that does not converge raises.
 
 The powertrain controller — the rule-based mode from the actual speed (solvers.strategy, with
 its hysteresis and fallback) and in speed coupling the optimal split of eq. (26) via solvers.split
@@ -40,7 +42,7 @@ from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain, carrier_torque_nm
 from formulations.units import ms_to_kmh
 from formulations.vehicle import Vehicle, road_load_force_n
-from solvers.performance import carrier_capacity_nm, kinematic_max_speed_ms, max_tractive_force_n
+from solvers.performance import carrier_capacity_nm, equivalent_mass_kg, kinematic_max_speed_ms, max_tractive_force_n
 from solvers.simulate import SimulationResult, simulate_dual
 from solvers.strategy import RuleBasedStrategy
 
@@ -48,6 +50,7 @@ DEFAULT_DT_S = 0.1
 _SCREEN_STEP_MS = 0.05  # speed step of the envelope table that screens for saturation
 _SCREEN_MARGIN = 0.97  # below this share of the tabulated envelope the exact envelope is not needed
 _FULL_LOAD_MARGIN = 1.0 - 1e-6  # keep a saturated demand strictly inside the capacity simulate_dual samples
+_FIXED_POINT_ITERATIONS = 20  # per step; 2-4 are enough away from standstill, a step that needs more raises
 
 
 @dataclass(frozen=True)
@@ -141,7 +144,7 @@ def simulate_forward(
     dt = np.diff(t)
     v_ref = ref.speed_ms
     grade = ref.grade_rad  # per step
-    inertia = vehicle.rotating_mass_factor * vehicle.mass_kg
+    inertia = equivalent_mass_kg(vehicle)
     points = strategy.split_points  # the capacity grid simulate_dual uses, so both see the same envelope
 
     def full_load(speed_ms: float) -> float:
@@ -156,7 +159,6 @@ def simulate_forward(
     v = np.zeros(n + 1)
     v[0] = v_ref[0]
     demand = np.zeros(n)
-    limit = np.full(n, np.nan)
     saturated = np.zeros(n, dtype=bool)
     integral = 0.0
     for i in range(n):
@@ -168,24 +170,32 @@ def simulate_forward(
         error = float(v_ref[i]) - vi
         a_ff = (float(v_ref[i + 1]) - float(v_ref[i])) / h if driver.feedforward else 0.0
         a_cmd = a_ff + driver.kp_per_s * error + driver.ki_per_s2 * integral
-        f_dem = float(road_load_force_n(vehicle, vi, a_cmd, grade[i]))
+        # the driver means to move (standstill was handled above): rolling and grade count from rest on
+        f_dem = float(road_load_force_n(vehicle, vi, a_cmd, grade[i], moving=True))
         v_next = max(vi + a_cmd * h, 0.0)
         sat = False
-        for _ in range(8):  # fixed point of the interval scheme (contraction ≈ dt·dF_road/dv/(δm) ≪ 1)
+        for _ in range(_FIXED_POINT_ITERATIONS):  # interval scheme (contraction ≈ dt·dF_road/dv/(δm) ≪ 1)
             v_bar = 0.5 * (vi + v_next)
             force = f_dem
             sat = False
             if f_dem > 0.0 and f_dem >= _SCREEN_MARGIN * float(np.interp(v_bar, screen_v, screen_f)):
                 f_full = full_load(v_bar) * _FULL_LOAD_MARGIN
-                limit[i] = f_full
                 if f_dem > f_full:
                     force, sat = f_full, True
             v_new = vi + h * (force - float(road_load_force_n(vehicle, v_bar, 0.0, grade[i]))) / inertia
+            stopped = v_new <= 0.0
             v_new = max(v_new, 0.0)  # braking to a stop: the brakes hold at zero
-            converged = abs(v_new - v_next) <= 1e-12 * max(1.0, v_new)
+            # from rest, a force below the resistance at creeping speed leaves the car at rest (static friction);
+            # without this the iteration alternates between 0 and a creep speed, as rolling switches on with motion
+            converged = abs(v_new - v_next) <= 1e-12 * max(1.0, v_new) or (stopped and vi == 0.0)
             v_next = v_new
             if converged:
                 break
+        else:
+            raise RuntimeError(
+                f"forward: the interval scheme did not converge at t = {t[i]:g} s of {cycle.name} "
+                f"(speed {vi:.6g} m/s, demand {f_dem:.6g} N, after {_FIXED_POINT_ITERATIONS} iterations)"
+            )
         v[i + 1] = v_next
         demand[i] = f_dem
         saturated[i] = sat
@@ -226,11 +236,12 @@ def compare_with_backward(
 ) -> tuple[dict, ForwardResult]:
     """The forward run beside the backward model on the same cycle (ΔSOC × nominal pack energy).
 
-    Keys: ``max_speed_error_kmh``, ``rms_speed_error_kmh``, ``energy_forward_kwh``,
+    Keys: ``cycle``, ``max_speed_error_kmh``, ``rms_speed_error_kmh``, ``energy_forward_kwh``,
     ``energy_backward_kwh`` (simulate_dual on the cycle as given), ``gap_pct`` (forward vs backward),
     and for the reasons of the gap ``energy_backward_resampled_kwh`` (the backward model on the
     cycle interpolated to the forward grid), ``saturated_steps``, ``trace_miss_steps`` (of the
-    driven trace under the strategy: 0 when every demand was delivered) and ``dt_s``."""
+    driven trace under the strategy: 0 when every demand was delivered), ``max_accelerator`` (the
+    largest AP against the active mode's envelope), ``energy_measure`` and ``dt_s``."""
     strategy = strategy or RuleBasedStrategy()
     forward = simulate_forward(cycle, vehicle, powertrain, strategy, driver, dt_s, soc_init=soc_init)
     backward = float(simulate_dual(cycle, vehicle, powertrain, strategy, soc_init=soc_init).energies_kwh()[0])

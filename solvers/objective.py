@@ -9,12 +9,12 @@ losses and the transmission efficiency all come from there). Constraints: (19)-(
 cannot deliver the cycle is infeasible, not cheap — DESIGN §2), all as ``g ≤ 0``.
 
 Trace misses: a design misses the trace at an interval where it delivers less wheel power than asked
-(the threshold of ``SimulationResult.summary()["trace_miss"]``). Intervals that no car of this class
-can follow are excused from the constraint (they are counted and reported, never hidden): a wheel
-force above the adhesion limit ``F_Z·φ`` of constraint (20), or a wheel power above the two motors'
-combined peak power through η_t. The real-road stand-ins contain a few such intervals (Zibo_urban: 3
-intervals at up to 3.8 m/s², i.e. 7.2 kN against 6.4 kN of adhesion), which would otherwise make every
-design infeasible.
+(:meth:`solvers.simulate.SimulationResult.trace_miss_mask`, the steps ``summary()["trace_miss"]``
+counts). Intervals that no car of this class can follow are excused from the constraint (they are
+counted and reported, never hidden): a wheel force above the adhesion limit ``F_Z·φ`` of constraint
+(20), or a wheel power above the two motors' combined peak power through η_t. The real-road stand-ins
+contain a few such intervals (Zibo_urban: 3 intervals at up to 3.8 m/s², i.e. 7.2 kN against 6.4 kN of
+adhesion), which would otherwise make every design infeasible.
 
 Energy measure (``measure``):
 
@@ -50,7 +50,15 @@ from formulations.cycle import DriveCycle, load_cycle
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, MotorModel, make_motor
 from formulations.planetary import DualMotorPowertrain
-from formulations.transmission import K_BOUNDS, adhesion_force_n, constraint_values
+from formulations.transmission import (
+    K_BOUNDS,
+    adhesion_force_n,
+    constraint_values,
+    coupled_max_speed_kmh,
+    max_mg1_ratio,
+    min_mg1_ratio,
+    ratio_bounds,
+)
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 from solvers.simulate import WheelDemand, simulate_dual, wheel_demand
@@ -61,9 +69,6 @@ CYCLE_STAND_INS = {"China_CITY": "Zibo_urban"}  # not public (data/configs/study
 REAL_ROAD_FALLBACKS = {"Zibo_suburban": "WVUSUB", "Zibo_urban": "WVUCITY"}  # if formulations.real_road is absent
 MEASURES = ("terminal", "soc")
 CONSTRAINT_NAMES = ("g19_grade", "g20_adhesion", "g21_top_speed", "g_trace_miss_kwh")
-# A step misses the trace when its shortfall exceeds this fraction of the cycle's largest |demand|
-# (the threshold of SimulationResult.summary()["trace_miss"], so both count the same steps).
-_MISS_RELATIVE = 1e-9
 _DEFAULT_MAX_DESIGN_STEPS = 400_000  # designs x steps per simulate_dual call (bounds the memory)
 
 
@@ -206,8 +211,7 @@ class DesignObjective:
         battery = self.measure == "soc"
         result = simulate_dual(cycle, self.vehicle, powertrain, self.strategy, battery=battery,
                                soc_init=self.soc_init, demand=demand)
-        threshold = _MISS_RELATIVE * max(1.0, float(np.max(np.abs(result.wheel_power_demand_w))))
-        miss = result.shortfall_w > threshold
+        miss = result.trace_miss_mask()  # the steps summary()["trace_miss"] counts
         counted = miss & ~excused[None, :]
         missed_kwh = (np.where(counted, result.shortfall_w, 0.0) * result.dt_s).sum(axis=1) / J_PER_KWH
         return result.energies_kwh(), missed_kwh, miss.sum(axis=1)
@@ -238,8 +242,6 @@ def search_box(vehicle: Vehicle | None = None, mg1=MG1_SPEC, mg2=MG2_SPEC) -> Se
       through ``i0·i1·(1+k)/k``) at the corner where that allows the smallest i1 (k_min, largest i0).
       This is a bound of the box only; the problem's constraints stay (19)-(21).
     """
-    from formulations.transmission import coupled_max_speed_kmh, max_mg1_ratio, min_mg1_ratio, ratio_bounds
-
     vehicle = vehicle or Vehicle()
     k_lo, k_hi = K_BOUNDS
     ratio_lo, ratio_hi = min_mg1_ratio(vehicle, mg1), max_mg1_ratio(vehicle, mg1)

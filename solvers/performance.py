@@ -173,8 +173,8 @@ def kinematic_max_speed_ms(vehicle: Vehicle, powertrain: Powertrain) -> np.ndarr
     return kmh_to_ms(np.asarray(kmh, dtype=float))
 
 
-def _inertia_kg(vehicle: Vehicle) -> float:
-    """δ·m, kg (the factor of a in eq. 18)."""
+def equivalent_mass_kg(vehicle: Vehicle) -> float:
+    """δ·m, kg: the factor of the acceleration in eq. (18), rotating masses included."""
     return vehicle.rotating_mass_factor * vehicle.mass_kg
 
 
@@ -207,7 +207,7 @@ def acceleration_times_s(
     grid = table_step_ms * np.arange(n_table)
     accel_table = (
         max_tractive_force_n(vehicle, powertrain, grid, coupling_points) - road_load_force_n(vehicle, grid)[None, :]
-    ) / _inertia_kg(vehicle)
+    ) / equivalent_mass_kg(vehicle)
     rows = np.arange(n)
 
     def accel(v: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ misses (a demand no mode can deliver) are delivered up to the limits and recorde
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,13 +31,22 @@ from formulations.planetary import (
     mg1_mode,
     mg2_mode,
     single_mode_capacities_nm,
+    wheel_torque_nm,
 )
 from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle, road_load_force_n
-from solvers.split import build_split_problem, coupling_torque_capacity_nm, solve_split
+from solvers.split import build_split_problem, coupling_torque_capacity_nm, park_idle_sun, solve_split
 from solvers.strategy import RuleBasedStrategy
 
 _CAPACITY_MARGIN = 1.0 - 1e-9  # keep a delivered torque strictly inside the sampled capacity
+# A step misses the trace when its shortfall exceeds this fraction of the cycle's largest |wheel demand|.
+TRACE_MISS_RELATIVE = 1e-9
+
+
+def regen_without_gain(carrier_torque_nm, electrical_power_w):
+    """True where braking through the motors would not return energy (``T_c < 0`` and ``P_el ≥ 0``):
+    there the motors are switched off and the friction brakes take the braking (DESIGN §8)."""
+    return (np.asarray(carrier_torque_nm) < 0.0) & (np.asarray(electrical_power_w) >= 0.0)
 
 
 @dataclass(frozen=True)
@@ -94,7 +103,6 @@ class SimulationResult:
     battery_power_w: np.ndarray  # terminal, positive = discharge
     pack: PackTrace | None
     battery: BatteryPack | None
-    extras: dict = field(default_factory=dict)
 
     @property
     def n_designs(self) -> int:
@@ -104,12 +112,18 @@ class SimulationResult:
         """∫ power dt per design, kWh."""
         return (power_w * self.dt_s).sum(axis=-1) / J_PER_KWH
 
+    def trace_miss_mask(self) -> np.ndarray:
+        """Steps that miss the trace (n_designs, n_steps): shortfall above :data:`TRACE_MISS_RELATIVE`
+        of the cycle's largest |wheel power demand| (at least 1 W)."""
+        scale = max(1.0, float(np.max(np.abs(self.wheel_power_demand_w)))) if self.wheel_power_demand_w.size else 1.0
+        return self.shortfall_w > TRACE_MISS_RELATIVE * scale
+
     def summary(self, design: int = 0) -> dict:
         """Cycle summary of one design with the keys of ``studies.evaluate --json`` (DESIGN §7)."""
         e = lambda arr: float(self.energy_kwh(arr[design]))  # noqa: E731
         positive = np.maximum(self.wheel_power_delivered_w, 0.0)
         negative = np.minimum(self.wheel_power_delivered_w, 0.0)
-        miss = self.shortfall_w[design] > 1e-9 * max(1.0, float(np.max(np.abs(self.wheel_power_demand_w))))
+        miss = self.trace_miss_mask()[design]
         out = {
             "cycle": self.cycle.name,
             "distance_km": self.cycle.distance_km,
@@ -163,7 +177,8 @@ def simulate_dual(
 
     ``battery=True`` uses the paper's pack, ``False``/``None`` skips the battery (terminal power
     only), or pass a :class:`BatteryPack`. ``policy`` replaces the strategy's mode and split
-    choice by a given one.
+    choice by a given one. ``demand`` is :func:`wheel_demand` of ``cycle`` and ``vehicle``, when the
+    caller already has it (it is not recomputed).
     """
     strategy = strategy or RuleBasedStrategy()
     demand = demand or wheel_demand(cycle, vehicle)
@@ -176,20 +191,13 @@ def simulate_dual(
     torque_c = carrier_torque_nm(demand.torque_nm[None, :], i0, eta)
     driving = torque_c > 0.0
 
-    # single modes: operating points and carrier-torque capacity (eqs 1-4)
-    w1_single, _ = mg1_mode(k, omega_c, torque_c)
-    w2_single, _ = mg2_mode(k, i1, omega_c, torque_c)
+    # single modes: carrier-torque capacity (eqs 1-4 at the envelopes; 0 beyond a motor's maximum speed)
     cap = np.zeros((3,) + shape)
     cap[MODE_MG1], cap[MODE_MG2] = single_mode_capacities_nm(k, i1, omega_c, mg1, mg2)
-    speed_ok = np.zeros((3,) + shape, dtype=bool)
-    speed_ok[MODE_MG1] = np.abs(w1_single) <= mg1.spec.max_speed_rad_s
-    speed_ok[MODE_MG2] = np.abs(w2_single) <= mg2.spec.max_speed_rad_s
 
     preferred = np.broadcast_to(strategy.preferred_modes(ms_to_kmh(demand.speed_ms))[None, :], shape)
     # speed coupling's capacity, only where it can be chosen: preferred, or a single mode fails
-    single_fails = driving & ~(
-        (speed_ok[MODE_MG1] & (cap[MODE_MG1] >= torque_c)) | (speed_ok[MODE_MG2] & (cap[MODE_MG2] >= torque_c))
-    )
+    single_fails = driving & ~((cap[MODE_MG1] >= torque_c) | (cap[MODE_MG2] >= torque_c))
     need_dual = (preferred == MODE_DUAL) | single_fails
     if policy is not None:
         need_dual = need_dual | (policy.mode == MODE_DUAL)
@@ -197,8 +205,8 @@ def simulate_dual(
     cap[MODE_DUAL][need_dual] = coupling_torque_capacity_nm(
         mg1, mg2, kk[need_dual], ii1[need_dual], omega_c[need_dual], strategy.split_points
     )
-    speed_ok[MODE_DUAL] = cap[MODE_DUAL] > 0.0
-    feasible = speed_ok & np.where(driving[None], cap >= torque_c[None], True)
+    # a mode is feasible within its motors' speeds (capacity > 0) and, when driving, if it delivers the demand
+    feasible = (cap > 0.0) & np.where(driving[None], cap >= torque_c[None], True)
 
     if policy is None:
         rank = strategy.fallback_rank()[preferred]  # (n_d, n_s, 3)
@@ -225,9 +233,7 @@ def simulate_dual(
         problem = build_split_problem(mg1, mg2, kk[ind], ii1[ind], omega_c[ind], delivered_c[ind])
         if policy is None:
             solution = solve_split(problem, strategy.split, **_split_options(strategy))
-            w1_dual = solution.omega_mg1
-            idle = problem.torque_mg1 == 0.0  # no torque: the split is free; park the sun if possible
-            w1_dual = np.where(idle, np.clip(0.0, problem.lo, problem.hi), w1_dual)
+            w1_dual = park_idle_sun(problem.torque_mg1, problem.lo, problem.hi, solution.omega_mg1)
         else:
             w1_dual = np.asarray(policy.omega_mg1_rad_s, dtype=float)[ind]
         w1[ind], t1[ind] = w1_dual, problem.torque_mg1
@@ -236,18 +242,17 @@ def simulate_dual(
     p1 = mg1.electrical_power_w(w1, t1)
     p2 = mg2.electrical_power_w(w2, t2)
     # regenerate only where it returns energy; otherwise leave the braking to the friction brakes
-    no_gain = (delivered_c < 0.0) & (p1 + p2 >= 0.0)
+    no_gain = regen_without_gain(delivered_c, p1 + p2)
     if no_gain.any():
         delivered_c = np.where(no_gain, 0.0, delivered_c)
         t1, t2 = np.where(no_gain, 0.0, t1), np.where(no_gain, 0.0, t2)
         p1, p2 = np.where(no_gain, 0.0, p1), np.where(no_gain, 0.0, p2)
     motor_loss = (p1 - t1 * w1) + (p2 - t2 * w2)
 
-    result = _account(cycle, demand, "dual", delivered_c, omega_c, eta, p1, p2, motor_loss, battery, soc_init)
+    result = _account(cycle, demand, "dual", delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init)
     result.mode = mode
     result.omega_mg1_rad_s, result.torque_mg1_nm = w1, t1
     result.omega_mg2_rad_s, result.torque_mg2_nm = w2, t2
-    result.extras["preferred_mode"] = preferred
     return result
 
 
@@ -271,12 +276,12 @@ def simulate_single(
     if regen:
         delivered = np.where(torque < 0.0, np.maximum(torque, -cap), delivered)
     p = motor.electrical_power_w(omega, delivered)
-    no_gain = (delivered < 0.0) & (p >= 0.0)
+    no_gain = regen_without_gain(delivered, p)
     delivered = np.where(no_gain, 0.0, delivered)
     p = np.where(no_gain, 0.0, p)
     loss = p - delivered * omega
     zeros = np.zeros_like(p)
-    result = _account(cycle, demand, "single", delivered, omega, eta, p, zeros, loss, battery, soc_init)
+    result = _account(cycle, demand, "single", delivered, i0, eta, p, zeros, loss, battery, soc_init)
     result.mode = np.zeros(p.shape, dtype=int)
     result.omega_mg1_rad_s, result.torque_mg1_nm = np.broadcast_to(omega, p.shape).copy(), delivered
     result.omega_mg2_rad_s, result.torque_mg2_nm = zeros, zeros
@@ -288,14 +293,15 @@ def _split_options(strategy: RuleBasedStrategy) -> dict:
 
 
 def _account(
-    cycle, demand: WheelDemand, kind: str, delivered_c, omega_c, eta, p1, p2, motor_loss, battery, soc_init
+    cycle, demand: WheelDemand, kind: str, delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init
 ) -> SimulationResult:
-    """Energy books of a simulated cycle from the delivered carrier torque and motor powers."""
-    carrier_power = delivered_c * omega_c
-    driving = delivered_c > 0.0
-    # carrier -> wheel: ×η_t when driving, ÷η_t when braking (the motors see less braking power)
-    wheel_from_motors = np.where(driving, carrier_power * eta, carrier_power / eta)
-    transmission_loss = np.where(driving, carrier_power * (1.0 - eta), carrier_power * (1.0 / eta - 1.0) * -1.0)
+    """Energy books of a simulated cycle from the delivered carrier torque (final-drive input, N·m),
+    the final drive ``i0`` (scalar or column) and the motors' electrical powers (W)."""
+    wheel_omega = demand.omega_rad_s[None, :]
+    carrier_power = delivered_c * (wheel_omega * i0)
+    # carrier -> wheel through η_t (×η_t driving, ÷η_t braking: the motors see less braking power)
+    wheel_from_motors = wheel_torque_nm(delivered_c, i0, eta) * wheel_omega
+    transmission_loss = carrier_power - wheel_from_motors  # ≥ 0 in both directions
     demand_w = np.broadcast_to(demand.power_w[None, :], carrier_power.shape)
     braking = demand_w < 0.0
     friction = np.where(braking, np.maximum(wheel_from_motors - demand_w, 0.0), 0.0)  # ≥ 0 (round-off)

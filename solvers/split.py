@@ -159,6 +159,13 @@ def _subproblem(p: SplitProblem, sl: slice) -> SplitProblem:
     )
 
 
+def park_idle_sun(torque_mg1, lo, hi, omega_mg1):
+    """ω_MG1 with the sun parked where speed coupling carries no torque (``T_MG1 = 0``, so by eq. 6
+    ``T_MG2 = 0`` too and every split costs nothing): ω_MG1 = 0 if [lo, hi] allows it, else the
+    nearest bound. Elsewhere ``omega_mg1`` unchanged. Arrays broadcast."""
+    return np.where(torque_mg1 == 0.0, np.clip(0.0, lo, hi), omega_mg1)
+
+
 def solve_split(problem: SplitProblem, method: str = "grid", **options) -> SplitSolution:
     """Solve with ``grid`` (reference), ``casadi`` (IPOPT) or ``cvxpy`` (Clarabel)."""
     if method == "grid":

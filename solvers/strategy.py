@@ -30,12 +30,12 @@ FALLBACK_ORDER = {
 class RuleBasedStrategy:
     """The rule-based mode shift plus the optimal split of eq. (26) in speed coupling."""
 
-    mg1_max_speed_kmh: float = 30.0
-    mg2_max_speed_kmh: float = 75.0
-    hysteresis_kmh: float = 2.0
-    regen: bool = True
-    split: str = "grid"
-    split_points: int = 61
+    mg1_max_speed_kmh: float = 30.0  # MG1 alone below this mean interval speed, km/h
+    mg2_max_speed_kmh: float = 75.0  # MG2 alone below this, speed coupling above, km/h
+    hysteresis_kmh: float = 2.0  # width of the band around each threshold, km/h
+    regen: bool = True  # regenerative braking through the active mode's motor(s)
+    split: str = "grid"  # eq. (26) solver: one of SPLIT_METHODS
+    split_points: int = 61  # ω_MG1 grid of the grid split and of the speed-coupling capacity
 
     def __post_init__(self) -> None:
         if not 0 < self.mg1_max_speed_kmh < self.mg2_max_speed_kmh:

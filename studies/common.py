@@ -11,7 +11,7 @@ import argparse
 import math
 import sys
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,11 +24,17 @@ from formulations.config import (
     build_battery,
     build_design,
     build_motor,
+    build_motor_spec,
     build_strategy,
     build_vehicle,
     load_config,
 )
+from formulations.cycle import DriveCycle, load_cycle
 from formulations.errors import InputError
+from formulations.transmission import PlanetaryDesign
+
+# The real-road stand-ins for the paper's Zibo traces (and a second suburban trace), data/real_road.
+REAL_ROAD_CYCLES = ("Zibo_urban", "Zibo_suburban", "Munich_suburban")
 
 
 @dataclass
@@ -73,6 +79,10 @@ class StudyContext:
         """Motor model of ``mg1``, ``mg2`` or ``baseline`` (the configured loss model)."""
         return build_motor(self.config, which)
 
+    def motor_spec(self, which: str):
+        """Rated/peak power, torque and speeds of ``mg1``, ``mg2`` or ``baseline`` (no loss model)."""
+        return build_motor_spec(self.config, which)
+
     @property
     def battery(self):
         return build_battery(self.config)
@@ -110,6 +120,27 @@ def jsonable(value: Any) -> Any:
         value = float(value)
         return value if math.isfinite(value) else None
     return value
+
+
+def available_cycles(names: Iterable[str]) -> dict[str, DriveCycle]:
+    """The named cycles whose data load (e.g. the real-road stand-ins); the others are left out."""
+    out = {}
+    for name in names:
+        try:
+            out[name] = load_cycle(name)
+        except InputError:
+            continue
+    return out
+
+
+def pso_design(ctx: StudyContext) -> PlanetaryDesign | None:
+    """Our PSO's best design (Table 5's ``optimized``) from the transmission study of this run, if it
+    ran and found one."""
+    result = ctx.results.get("transmission")
+    optimized = result.results.get("optimized") if result is not None else None
+    if not isinstance(optimized, dict) or not all(optimized.get(key) is not None for key in ("k", "i1", "i0")):
+        return None
+    return PlanetaryDesign(float(optimized["k"]), float(optimized["i1"]), float(optimized["i0"]))
 
 
 def pct_diff(ours: float | None, paper: float | None) -> float | None:

@@ -98,7 +98,6 @@ def study_cycles(ctx: StudyContext | None = None) -> dict[str, CycleEntry]:
         note = NOTES.get(name, "")
         cycle, data = None, ""
         if real_road:
-            data = f"stand-in: {STAND_INS[name]}"
             try:
                 cycle = load_cycle(name)
             except (ImportError, InputError) as exc:  # formulations.real_road not written yet / no such trace

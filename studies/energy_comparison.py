@@ -1,11 +1,11 @@
 """Single-motor vs dual-motor energy (Table 7), the data of Figs 3 and 6-9, and the sensitivity
 of the savings to the motor model and to regeneration.
 
-The dual-motor car is the paper's final design (Table 6: k = 2.4, i1 = 1.8, i0 = 4.1, MG1 15/30 kW,
-MG2 30/60 kW); the baseline is Table 1's 40/80 kW motor through i0 = 8.28. Energy is the paper's
-figure, ΔSOC × nominal pack energy (360 V × 145 Ah), from SOC 0.9; the battery terminal energy is
-reported beside it. The Zibo column of Table 7 (urban and suburban together) is simulated as the
-urban stand-in followed by the suburban one.
+Both cars come from the configuration (ctx.config): by default the dual-motor car is the paper's final
+design (Table 6: k = 2.4, i1 = 1.8, i0 = 4.1, MG1 15/30 kW, MG2 30/60 kW) and the baseline is Table 1's
+40/80 kW motor through i0 = 8.28. Energy is the paper's figure, ΔSOC × nominal pack energy (by default
+360 V × 145 Ah, from SOC 0.9); the battery terminal energy is reported beside it. The Zibo column of
+Table 7 (urban and suburban together) is simulated as the urban stand-in followed by the suburban one.
 """
 
 from __future__ import annotations
@@ -16,31 +16,23 @@ import numpy as np
 import pandas as pd
 
 from formulations.battery import BatteryPack
-from formulations.config import build_motor_spec
 from formulations.cycle import DriveCycle, load_cycle
 from formulations.data_paths import paper_values
-from formulations.errors import InputError
 from formulations.motor import MOTOR_MODELS, make_motor
 from formulations.planetary import MODE_NAMES, DualMotorPowertrain, SingleMotorPowertrain
 from formulations.units import rad_s_to_rpm, rpm_to_rad_s
 from formulations.vehicle import Vehicle
 from solvers.simulate import SimulationResult, simulate_dual, simulate_single
 from solvers.strategy import RuleBasedStrategy
-from studies.common import StudyContext, StudyResult, pct_diff
+from studies.common import REAL_ROAD_CYCLES, StudyContext, StudyResult, available_cycles, pct_diff
 
 TABLE7_CYCLES = ("NEDC", "UDDS", "WLTC", "WLTC_3b")
-REAL_ROAD = ("Zibo_urban", "Zibo_suburban", "Munich_suburban")
 SENSITIVITY_CYCLES = ("NEDC", "UDDS", "WLTC", "Zibo")
 
 
 def study_cycles() -> dict[str, DriveCycle]:
     """Table 7's cycles plus the real-road stand-ins that are available (and their Zibo union)."""
-    cycles = {name: load_cycle(name) for name in TABLE7_CYCLES}
-    for name in REAL_ROAD:
-        try:
-            cycles[name] = load_cycle(name)
-        except (InputError, ImportError):
-            continue
+    cycles = {name: load_cycle(name) for name in TABLE7_CYCLES} | available_cycles(REAL_ROAD_CYCLES)
     if "Zibo_urban" in cycles and "Zibo_suburban" in cycles:
         cycles["Zibo"] = cycles["Zibo_urban"].followed_by(cycles["Zibo_suburban"], "Zibo")
     return cycles
@@ -62,7 +54,7 @@ class Setup:
         """The configured cars, optionally with another motor model or regeneration setting."""
         cfg = ctx.config
         model = model or cfg.get("motors", "model")
-        spec = {w: build_motor_spec(cfg, w) for w in ("mg1", "mg2", "baseline")}
+        spec = {w: ctx.motor_spec(w) for w in ("mg1", "mg2", "baseline")}
         d = ctx.design
         strategy = ctx.strategy if regen is None else replace(ctx.strategy, regen=regen)
         return cls(
@@ -207,7 +199,7 @@ def figure_tables(setup: Setup, udds: tuple[SimulationResult, SimulationResult])
 
 
 def fig9_table(setup: Setup, udds: DriveCycle) -> tuple[pd.DataFrame, dict]:
-    """SOC over 5 × UDDS from the initial SOC (0.9, Fig. 9), with the paper's final SOCs."""
+    """SOC over 5 × UDDS from the configured initial SOC (0.9 as in Fig. 9), with the paper's final SOCs."""
     five = udds.repeated(5)
     rs, rd = setup.compare(five)
     table = pd.DataFrame({"time_s": five.time_s, "soc_single": rs.pack.soc[0], "soc_dual": rd.pack.soc[0]})

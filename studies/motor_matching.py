@@ -46,9 +46,10 @@ from formulations.transmission import (
     speed_ratio_kmh_per_rpm,
 )
 from formulations.units import W_PER_KW, rpm_to_rad_s
-from formulations.vehicle import p_max_grade_w, round_up, size_battery
+from formulations.vehicle import Vehicle, p_max_grade_w, round_up
 from studies.common import StudyContext, StudyResult, pct_diff
 from studies.cycle_stats import CycleEntry, statistics_of, study_cycles
+from studies.sizing import battery_sizing
 
 MG1_SPEED_BAND_KMH = (0.0, 30.0)  # urban high-frequency speed range (section 3.2.3)
 MG2_SPEED_BAND_KMH = (40.0, 50.0)  # suburban high-frequency speed range (section 3.2.3)
@@ -143,11 +144,12 @@ def run(ctx: StudyContext) -> StudyResult:
         }
     mg1["deviation_pct"]["max_torque_nm"] = {d: pct_diff(mg1["max_torque_nm"][d], t6["mg1"]["max_torque_nm"])
                                              for d in DESIGNS}
-    battery = size_battery(vehicle)
-    notes = _notes(mg1, mg2, ratios, t6, paper_stats)
+    battery = battery_sizing(ctx)
+    climb = f"{vehicle.max_grade_pct:g} % grade at {vehicle.grade_speed_kmh:g} km/h"  # the target of eq. (14)
+    notes = _notes(mg1, mg2, ratios, t6, paper_stats, vehicle)
     note = " ".join(f"{row}: {text}." for row, text in notes.items())
     results = {"mg1": mg1, "mg2": mg2, "total_ratio": ratios, "notes": notes, "note": note}
-    tables = {"table6_parameters": table6(mg1, mg2, battery, paper, notes)}
+    tables = {"table6_parameters": table6(mg1, mg2, battery, paper, notes, climb)}
     summary = [
         f"MG1 {mg1['rated_power_kw']:.0f}/{mg1['peak_power_kw']:.0f} kW, "
         f"{mg1['rated_speed_rpm']['paper_optimized']:.0f} rpm (paper {t6['mg1']['rated_speed_rpm']}), "
@@ -182,7 +184,7 @@ def _powers(rated_kw: float, peak_kw: float, peak_inputs: dict) -> dict:
     return {"rated_power_kw": rated_kw, "peak_power_kw": peak_kw, "peak_power_inputs_kw": peak_inputs}
 
 
-def _notes(mg1: dict, mg2: dict, ratios: dict, t6: dict, paper_stats: dict) -> dict[str, str]:
+def _notes(mg1: dict, mg2: dict, ratios: dict, t6: dict, paper_stats: dict, vehicle: Vehicle) -> dict[str, str]:
     """Why our numbers differ from the paper's, one sentence group per Table 6 row."""
     o = "paper_optimized"
     peak2 = mg2["peak_power_inputs_kw"]
@@ -203,11 +205,12 @@ def _notes(mg1: dict, mg2: dict, ratios: dict, t6: dict, paper_stats: dict) -> d
             f"{mg2['representative_speed_kmh']:.1f} km/h)"
         ),
         "Maximum torque (MG1)": (
-            f"eq. (14) at 28 % and 20 km/h needs {mg1['max_torque_nm'][o]:.1f} N m "
+            f"eq. (14) at {vehicle.max_grade_pct:g} % and {vehicle.grade_speed_kmh:g} km/h needs "
+            f"{mg1['max_torque_nm'][o]:.1f} N m "
             f"({mg1['max_torque_nm']['primary']:.1f} with the primary ratios); the paper's "
             f"{t6['mg1']['max_torque_nm']} N m is eq. (14) at a total ratio of {mg1['paper_torque_implied_ratio']:.2f} "
             f"and lets the designs climb {mg1['paper_torque_grade_pct']['primary']:.0f}/"
-            f"{mg1['paper_torque_grade_pct'][o]:.0f} % (Table 5): a margin over the 28 % target"
+            f"{mg1['paper_torque_grade_pct'][o]:.0f} % (Table 5): a margin over the {vehicle.max_grade_pct:g} % target"
         ),
         "Peak power (MG1)": (
             "real-road traces are left out of this rule (the paper's own Zibo_urban maximum, "
@@ -231,7 +234,7 @@ def _notes(mg1: dict, mg2: dict, ratios: dict, t6: dict, paper_stats: dict) -> d
     }
 
 
-def table6(mg1: dict, mg2: dict, battery, paper: dict, notes: dict[str, str]) -> pd.DataFrame:
+def table6(mg1: dict, mg2: dict, battery, paper: dict, notes: dict[str, str], climb: str) -> pd.DataFrame:
     """Table 6 in full: the paper's value; ours at the paper's optimised ratios and at the primary
     ratios where the row depends on them; the rule or source of each row."""
     t6 = paper["table6"]
@@ -255,7 +258,7 @@ def table6(mg1: dict, mg2: dict, battery, paper: dict, notes: dict[str, str]) ->
             block["rated_torque_nm"][p], "derived: P_rated / omega_rated (not a rule of the paper)")
         if key == "mg1":
             add("Maximum torque (MG1)", "N m", ref["max_torque_nm"], block["max_torque_nm"][o],
-                block["max_torque_nm"][p], "eq. (14): 28 % grade at 20 km/h through i0(1+k)")
+                block["max_torque_nm"][p], f"eq. (14): {climb} through i0(1+k)")
         else:
             add("Maximum torque (MG2)", "N m", ref["max_torque_nm"], None, None, "not derived in the paper; input")
         add(f"Rated speed ({name})", "rpm", ref["rated_speed_rpm"], block["rated_speed_rpm"][o],
@@ -265,10 +268,11 @@ def table6(mg1: dict, mg2: dict, battery, paper: dict, notes: dict[str, str]) ->
         add(f"Maximum speed ({name})", "rpm", ref["max_speed_rpm"], None, None, "not derived in the paper; input")
     for key, label in (("k", "Planetary characteristic parameter, k"), ("i0", "Final reduction ratio, i0"),
                        ("i1", "Fixed gear ratio, i1")):
-        add(label, "-", t6[key], None, None, "PSO (studies.transmission_pso; not built yet): the paper's value is used")
+        add(label, "-", t6[key], None, None,
+            "the paper's PSO result, used for the rows above; our PSO's value: Table 5 (studies.transmission_pso)")
     add("Battery capacity", "Ah", t6["battery_capacity_ah"], battery.capacity_ah, None, "eqs (11)-(12), studies.sizing")
     add("Rated voltage of battery", "V", t6["battery_voltage_v"], battery.pack_voltage_v, None,
-        "98 cells x 3.7 V, rounded (section 3.1.2)")
+        "U of eq. (12), the configured pack voltage (the paper: 98 cells x 3.7 V, rounded, section 3.1.2)")
     for row in rows:
         item = row["item"]
         row["note"] = notes.get(item) or next((t for k, t in notes.items() if item.startswith(k)), "")

@@ -41,8 +41,7 @@ from formulations.planetary import DualMotorPowertrain
 from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, is_feasible
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective, objective_cycles, search_box
 from solvers.performance import DEFAULT_COUPLING_POINTS, acceleration_times_s
-from studies.common import StudyContext, StudyResult
-from studies.performance import pso_design
+from studies.common import StudyContext, StudyResult, pso_design
 
 DEFAULT_CYCLES = ("NEDC", "UDDS")
 _INFEASIBLE_VALUE = 1e6  # objective value handed to pymoo for a design that was not simulated (finite, huge)

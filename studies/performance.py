@@ -28,11 +28,11 @@ import pandas as pd
 
 from formulations.cycle import load_cycle
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
-from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, PlanetaryDesign, mg1_max_grade_pct
+from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, mg1_max_grade_pct
 from formulations.vehicle import Vehicle
 from solvers.forward import PIDriver, compare_with_backward
 from solvers.performance import DEFAULT_COUPLING_POINTS, full_load_performance
-from studies.common import StudyContext, StudyResult
+from studies.common import StudyContext, StudyResult, pso_design
 
 DESIGN_LABELS = {
     "single": "single motor (i0 = 8.28)",
@@ -62,15 +62,6 @@ def meets(value: float, target: dict) -> bool:
     if value is None or not np.isfinite(value):
         return False
     return bool(value <= target["value"]) if target["sense"] == "max" else bool(value >= target["value"])
-
-
-def pso_design(ctx: StudyContext) -> PlanetaryDesign | None:
-    """Our PSO's best design from the transmission study of this run, if it ran and found one."""
-    result = ctx.results.get("transmission")
-    optimized = getattr(result, "results", {}).get("optimized") if result is not None else None
-    if not isinstance(optimized, dict) or not all(optimized.get(key) is not None for key in ("k", "i1", "i0")):
-        return None
-    return PlanetaryDesign(float(optimized["k"]), float(optimized["i1"]), float(optimized["i0"]))
 
 
 def evaluate_designs(ctx: StudyContext, coupling_points: int = DEFAULT_COUPLING_POINTS) -> dict[str, dict]:

@@ -42,7 +42,7 @@ from solvers.grid import run_refined_grid
 from solvers.objective import DesignObjective, objective_cycles, resolve_cycle_name
 from solvers.pso import PsoResult, run_pso
 from solvers.simulate import simulate_dual
-from studies.common import StudyContext, StudyResult
+from studies.common import StudyContext, StudyResult, pso_design
 
 NAME = "pso_vs_dp"
 _CACHE = "pso_vs_dp"  # ctx.cache key of this module's shared objects
@@ -105,10 +105,9 @@ def run_paper_pso(ctx: StudyContext) -> PsoResult:
 def _pso_design(ctx: StudyContext, objective: DesignObjective) -> tuple[dict, PsoResult | None]:
     """The PSO design: the cached run, else Table 5's "optimized" column if filled, else a new run."""
     cached = _shared(ctx).get("paper_pso")
-    transmission = ctx.results.get("transmission")
-    optimized = transmission.results.get("optimized") if transmission is not None else None
-    if cached is None and optimized and all(optimized.get(key) is not None for key in ("k", "i1", "i0")):
-        x = np.array([[optimized["k"], optimized["i1"], optimized["i0"]]], dtype=float)
+    optimized = pso_design(ctx)
+    if cached is None and optimized is not None:
+        x = np.array([[optimized.k, optimized.i1, optimized.i0]], dtype=float)
         v = objective.evaluate(x)
         return {"k": float(x[0, 0]), "i1": float(x[0, 1]), "i0": float(x[0, 2]), "energy_kwh": float(v.energy_kwh[0]),
                 "per_cycle_kwh": dict(zip(objective.cycle_names, v.per_cycle_kwh[0].tolist(), strict=True)),
@@ -119,15 +118,17 @@ def _pso_design(ctx: StudyContext, objective: DesignObjective) -> tuple[dict, Ps
 
 
 def _control_level(ctx: StudyContext, objective: DesignObjective, design: PlanetaryDesign, n_speeds: int):
-    """Rule-based vs DP for one design on each objective cycle (DP policy re-simulated with the battery)."""
+    """Rule-based vs DP for one design on each objective cycle (DP policy re-simulated with the configured
+    battery)."""
     powertrain = DualMotorPowertrain(objective.mg1, objective.mg2, design.k, design.i1, design.i0)
     costs = TransitionCosts.for_powertrain(powertrain)
+    battery = ctx.battery
     per_cycle = {}
     for cycle in objective.cycles:
         dp = solve_dp(cycle, objective.vehicle, powertrain, objective.strategy, n_speeds, costs)
-        resim, resim_j = resimulate(dp, objective.vehicle, powertrain, objective.strategy, battery=True,
+        resim, resim_j = resimulate(dp, objective.vehicle, powertrain, objective.strategy, battery=battery,
                                     soc_init=objective.soc_init)
-        rule = simulate_dual(cycle, objective.vehicle, powertrain, objective.strategy, battery=True,
+        rule = simulate_dual(cycle, objective.vehicle, powertrain, objective.strategy, battery=battery,
                              soc_init=objective.soc_init)
         per_cycle[cycle.name] = {
             "rule_energy_kwh": float(dp.rule_energy_kwh[0]),

@@ -10,7 +10,7 @@ the rule-based figure is the simulation's ``terminal_energy_kwh``, not the ΔSOC
 results.json ``relaxation``: per cycle ``lower_bound_kwh``, ``rule_kwh``, ``gap_pct`` (DESIGN §7)
 plus ``oracle_kwh``, ``oracle_gap_pct``, ``lp_kwh``, ``shift_budget``, ``certified`` (False only
 for map motor models, whose loss is not convex in speed), ``k``, ``i1``, ``i0``.
-Cycles: NEDC, UDDS, WLTC and the real-road stand-ins that load (Zibo_urban, Zibo_suburban,
+Cycles: NEDC, UDDS, WLTC and the real-road stand-ins whose data load (Zibo_urban, Zibo_suburban,
 Munich_suburban). Table ``relaxation`` (tables/relaxation.csv).
 """
 
@@ -19,24 +19,11 @@ from __future__ import annotations
 import pandas as pd
 
 from formulations.cycle import load_cycle
-from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
 from formulations.programs.relaxed import relaxation_bounds
-from studies.common import StudyContext, StudyResult
+from studies.common import REAL_ROAD_CYCLES, StudyContext, StudyResult, available_cycles
 
 CYCLES = ("NEDC", "UDDS", "WLTC")
-REAL_ROAD = ("Zibo_urban", "Zibo_suburban", "Munich_suburban")
-
-
-def available_cycles() -> list[tuple[str, object]]:
-    """The study's cycles that load; real-road stand-ins are skipped while their module is missing."""
-    out = [(name, load_cycle(name)) for name in CYCLES]
-    for name in REAL_ROAD:
-        try:
-            out.append((name, load_cycle(name)))
-        except (InputError, ModuleNotFoundError):
-            continue
-    return out
 
 
 def run(ctx: StudyContext) -> StudyResult:
@@ -44,7 +31,8 @@ def run(ctx: StudyContext) -> StudyResult:
     vehicle, strategy = ctx.vehicle, ctx.strategy
     powertrain = DualMotorPowertrain(ctx.motor("mg1"), ctx.motor("mg2"), design.k, design.i1, design.i0)
     results, rows = {}, []
-    for name, cycle in available_cycles():
+    cycles = {name: load_cycle(name) for name in CYCLES} | available_cycles(REAL_ROAD_CYCLES)
+    for name, cycle in cycles.items():
         bound = relaxation_bounds(cycle, vehicle, powertrain, strategy)[0]
         oracle_gap = 100.0 * (bound.rule_kwh - bound.oracle_kwh) / bound.rule_kwh
         entry = {
@@ -59,7 +47,7 @@ def run(ctx: StudyContext) -> StudyResult:
             **design.as_dict(),
         }
         results[name] = entry
-        rows.append({"cycle": name, "real_road_stand_in": name in REAL_ROAD, **entry,
+        rows.append({"cycle": name, "real_road_stand_in": name in REAL_ROAD_CYCLES, **entry,
                      "energy_basis": "DC bus (battery terminal)"})
     table = pd.DataFrame(rows)
     summary = [

@@ -1,17 +1,22 @@
 """Section 3.3 and Table 5: the transmission designs (k, i1, i0), their maximum speed and grade, the
-ratio bounds of eq. (15) and the constraints (19)-(21) — and, later, the PSO of section 3.3.2.
+ratio bounds of eq. (15), the constraints (19)-(21) and the PSO of section 3.3.2.
+
+Every design is evaluated with the configured vehicle, motors, strategy and battery (the paper's
+set-up by default).
 
 results.json ``transmission``:
 
 * ``primary`` (the paper's 2.6, 1.9, 3.7), ``paper_optimized`` (its 2.4, 1.8, 4.1) and
-  ``optimized`` (our PSO's best; ``None`` until the PSO exists), each with ``k``, ``i1``, ``i0``,
+  ``optimized`` (our PSO's best), each with ``k``, ``i1``, ``i0``,
   ``max_speed_kmh`` (speed coupling, both motors at maximum speed: eq. 5 / the right side of 21),
   ``max_grade_pct`` (MG1 mode at MG1's peak torque: eqs 2 and 19) and ``nedc_energy_kwh``
   (simulated, ΔSOC × nominal pack energy);
-* ``ratio_bounds``: eq. (15) for the single-motor baseline (Table 1 motor) and the (19)-(20)
+* ``ratio_bounds``: eq. (15) for the single-motor baseline and the (19)-(20)
   interval of ``i0·(1+k)`` for MG1, each from the closed form and from the two LPs of
   :mod:`formulations.programs.sizing`;
-* ``constraints``: (19)-(21) per design, as the scaled ``g ≤ 0`` values and as the raw quantities.
+* ``constraints``: (19)-(21) per design, as the scaled ``g ≤ 0`` values and as the raw quantities;
+* ``pso``: the PSO run (:func:`studies.pso_vs_dp.run_paper_pso`: the configured cycles and swarm,
+  ``ctx.seed``; cached, so it runs once per reproduce_tables run).
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ import pandas as pd
 
 from formulations.cycle import load_cycle
 from formulations.data_paths import paper_values
-from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
+from formulations.motor import MotorSpec
 from formulations.planetary import DualMotorPowertrain
 from formulations.programs.sizing import solve_mg1_ratio_interval, solve_ratio_interval
 from formulations.transmission import (
@@ -43,12 +48,6 @@ from studies.common import StudyContext, StudyResult, pct_diff
 from studies.pso_vs_dp import run_paper_pso
 
 
-def optimized_design(ctx: StudyContext) -> PlanetaryDesign:
-    """Our PSO's best (k, i1, i0) (section 3.3.2, :func:`studies.pso_vs_dp.run_paper_pso`: the
-    configured cycles and swarm, ``ctx.seed``; cached so that it runs once per reproduce_tables run)."""
-    return run_paper_pso(ctx).design
-
-
 def nedc_energies_kwh(ctx: StudyContext, designs: list[PlanetaryDesign]) -> list[float]:
     """NEDC energy of each design (Table 5's last row): ΔSOC × nominal pack energy from the initial
     SOC, rule-based strategy with the optimal split, the configured motors and battery; one
@@ -59,64 +58,74 @@ def nedc_energies_kwh(ctx: StudyContext, designs: list[PlanetaryDesign]) -> list
     return [float(e) for e in result.energies_kwh()]
 
 
-def design_row(design: PlanetaryDesign, vehicle: Vehicle, nedc_energy_kwh: float | None) -> dict:
+def design_row(design: PlanetaryDesign, vehicle: Vehicle, mg1: MotorSpec, mg2: MotorSpec,
+               nedc_energy_kwh: float | None) -> dict:
     """Table 5's columns for one design."""
     return {
         "k": design.k,
         "i1": design.i1,
         "i0": design.i0,
-        "max_speed_kmh": float(coupled_max_speed_kmh(design.k, design.i1, design.i0, vehicle, MG1_SPEC, MG2_SPEC)),
-        "max_grade_pct": float(mg1_max_grade_pct(design.k, design.i0, vehicle, MG1_SPEC)),
+        "max_speed_kmh": float(coupled_max_speed_kmh(design.k, design.i1, design.i0, vehicle, mg1, mg2)),
+        "max_grade_pct": float(mg1_max_grade_pct(design.k, design.i0, vehicle, mg1)),
         "nedc_energy_kwh": nedc_energy_kwh,
     }
 
 
-def constraint_row(design: PlanetaryDesign, vehicle: Vehicle) -> dict:
+def constraint_row(design: PlanetaryDesign, vehicle: Vehicle, mg1: MotorSpec, mg2: MotorSpec) -> dict:
     """(19)-(21) for one design: scaled g ≤ 0 values and the quantities they compare."""
-    g19, g20, g21 = (float(x) for x in constraint_values(design.k, design.i1, design.i0, vehicle, MG1_SPEC, MG2_SPEC))
+    g19, g20, g21 = (float(x) for x in constraint_values(design.k, design.i1, design.i0, vehicle, mg1, mg2))
     return {
         "g19_grade": g19,
         "g20_adhesion": g20,
         "g21_top_speed": g21,
-        "feasible": bool(is_feasible(design.k, design.i1, design.i0, vehicle, MG1_SPEC, MG2_SPEC)),
+        "feasible": bool(is_feasible(design.k, design.i1, design.i0, vehicle, mg1, mg2)),
         "mg1_total_ratio": float(mg1_ratio(design.k, design.i0)),
-        "mg1_total_ratio_min_eq19": min_mg1_ratio(vehicle, MG1_SPEC),
-        "mg1_total_ratio_max_eq20": max_mg1_ratio(vehicle, MG1_SPEC),
-        "coupled_max_speed_kmh_eq21": float(coupled_max_speed_kmh(design.k, design.i1, design.i0, vehicle)),
+        "mg1_total_ratio_min_eq19": min_mg1_ratio(vehicle, mg1),
+        "mg1_total_ratio_max_eq20": max_mg1_ratio(vehicle, mg1),
+        "coupled_max_speed_kmh_eq21": float(coupled_max_speed_kmh(design.k, design.i1, design.i0, vehicle, mg1, mg2)),
         "required_max_speed_kmh": vehicle.max_speed_kmh,
     }
 
 
 def run(ctx: StudyContext) -> StudyResult:
     vehicle = ctx.vehicle
+    mg1, mg2, baseline = (ctx.motor_spec(w) for w in ("mg1", "mg2", "baseline"))
     t5 = paper_values()["table5"]
-    designs = {"primary": PRIMARY_DESIGN, "paper_optimized": PAPER_OPTIMIZED_DESIGN}
-    ours = optimized_design(ctx)
-    all_designs = designs | ({"optimized": ours} if ours is not None else {})
-    energies = dict(zip(all_designs, nedc_energies_kwh(ctx, list(all_designs.values())), strict=True))
-    results = {name: design_row(d, vehicle, energies[name]) for name, d in all_designs.items()}
-    results.setdefault("optimized", None)
+    pso = run_paper_pso(ctx)
+    ours = pso.design
+    designs = {"primary": PRIMARY_DESIGN, "paper_optimized": PAPER_OPTIMIZED_DESIGN, "optimized": ours}
+    energies = dict(zip(designs, nedc_energies_kwh(ctx, list(designs.values())), strict=True))
+    results = {name: design_row(d, vehicle, mg1, mg2, energies[name]) for name, d in designs.items()}
 
-    base_low, base_high = ratio_bounds(vehicle, BASELINE_SPEC.max_torque_nm, BASELINE_SPEC.max_speed_rpm)
-    prog_low, prog_high = solve_ratio_interval(vehicle, BASELINE_SPEC.max_torque_nm, BASELINE_SPEC.max_speed_rpm)
-    mg1_prog_low, mg1_prog_high = solve_mg1_ratio_interval(vehicle, MG1_SPEC)
+    base_low, base_high = ratio_bounds(vehicle, baseline.max_torque_nm, baseline.max_speed_rpm)
+    prog_low, prog_high = solve_ratio_interval(vehicle, baseline.max_torque_nm, baseline.max_speed_rpm)
+    mg1_prog_low, mg1_prog_high = solve_mg1_ratio_interval(vehicle, mg1)
     results["ratio_bounds"] = {
         "baseline_eq15": {
-            "motor": BASELINE_SPEC.name, "low": base_low, "high": base_high,
+            "motor": baseline.name, "low": base_low, "high": base_high,
             "program_low": prog_low, "program_high": prog_high,
         },
         "mg1_eq19_20": {
-            "motor": MG1_SPEC.name, "low": min_mg1_ratio(vehicle, MG1_SPEC), "high": max_mg1_ratio(vehicle, MG1_SPEC),
+            "motor": mg1.name, "low": min_mg1_ratio(vehicle, mg1), "high": max_mg1_ratio(vehicle, mg1),
             "program_low": mg1_prog_low, "program_high": mg1_prog_high,
         },
         "k_bounds": list(K_BOUNDS),
     }
-    results["constraints"] = {name: constraint_row(d, vehicle) for name, d in all_designs.items()}
+    results["constraints"] = {name: constraint_row(d, vehicle, mg1, mg2) for name, d in designs.items()}
     results["paper"] = {k: t5[k] for k in ("primary", "optimized", "improvement_pct")}
-
-    pso = run_paper_pso(ctx)
     results["pso"] = pso.as_dict()
-    tables = {"table5_transmission": table5(results, t5), "pso_convergence": pso.history.copy()}
+
+    battery = ctx.battery
+    notes = {
+        "max_speed_kmh": f"speed coupling with both motors at their maximum speed ({mg1.max_speed_rpm:g}/"
+        f"{mg2.max_speed_rpm:g} rpm), eq. (5)/(21); the paper's -5.6 % is 136/144 of its rounded values",
+        "max_grade_pct": f"MG1 mode at MG1's {mg1.max_torque_nm:g} N m through i0(1+k), without aero (as in eq. 19); "
+        "the paper's 5.7 % is 37/35 of its rounded values",
+        "nedc_energy_kwh": f"ΔSOC × {battery.nominal_voltage_v:g} V × {battery.capacity_ah:g} Ah from SOC "
+        f"{ctx.config.get('battery', 'soc_init'):g}, rule-based modes with the optimal split; "
+        "the paper prints its 7.1 % reduction as positive",
+    }
+    tables = {"table5_transmission": table5(results, t5, notes), "pso_convergence": pso.history.copy()}
     p, o = results["primary"], results["paper_optimized"]
     summary = [
         f"max speed {p['max_speed_kmh']:.1f}/{o['max_speed_kmh']:.1f} km/h (paper {t5['primary']['max_speed_kmh']}/"
@@ -128,9 +137,9 @@ def run(ctx: StudyContext) -> StudyResult:
     return StudyResult("transmission", results, tables, summary)
 
 
-def table5(results: dict, t5: dict) -> pd.DataFrame:
+def table5(results: dict, t5: dict, notes: dict[str, str]) -> pd.DataFrame:
     """Table 5: the paper's primary and optimised columns beside ours (the same designs evaluated by
-    our model) and our PSO's design (blank until it exists)."""
+    our model) and our PSO's design; ``notes`` by row key."""
     items = [
         ("k", "Characteristic parameter, k", "-"),
         ("i1", "Fixed gear ratio, i1", "-"),
@@ -153,16 +162,7 @@ def table5(results: dict, t5: dict) -> pd.DataFrame:
             "ours_pso": ours_opt.get(key),
             "paper_improvement_pct": t5["improvement_pct"].get(improvement_key.get(key, "")),
             "ours_change_pct": change,
-            "note": _NOTES.get(key, ""),
+            "note": notes.get(key, ""),
         })
     return pd.DataFrame(rows)
 
-
-_NOTES = {
-    "max_speed_kmh": "speed coupling with both motors at their maximum speed (6200/7500 rpm), eq. (5)/(21); "
-    "the paper's -5.6 % is 136/144 of its rounded values",
-    "max_grade_pct": "MG1 mode at MG1's 145 N m through i0(1+k), without aero (as in eq. 19); "
-    "the paper's 5.7 % is 37/35 of its rounded values",
-    "nedc_energy_kwh": "ΔSOC × 360 V × 145 Ah from SOC 0.9, rule-based modes with the optimal split; "
-    "the paper prints its 7.1 % reduction as positive",
-}

@@ -3,8 +3,8 @@ the PSO (section 3.3.2).
 
 Program (:func:`build_ratio_program`; ``print(program)`` shows it)::
 
-    min   Σ_cycles Σ_t dt_t·(P_MG1,t + P_MG2,t) / 3.6e6              [kWh, DC bus]
-    over  k, i1, i0; per speed-coupling step the split x1 = ω_MG1/ω_b1 (and epigraph s1, s2 of
+    min   Σ_cycles Σ_t dt_t·(P_MG1,t + P_MG2,t) / 3.6e6              [kWh, DC bus; eq. (17) with the loss model]
+    over  X = [k, i1, i0] (eq. 16); per speed-coupling step the split x1 = ω_MG1/ω_b1 (and epigraph s1, s2 of
           |x1|, |x2|); per regenerating step the regenerated share β ∈ [0, 1] of the braking torque
     s.t.  (19)-(21): transmission.constraint_values(k, i1, i0) ≤ −margin   (one definition with the PSO)
           1.5 ≤ k ≤ 4 (K_BOUNDS); i1, i0 within the PSO's search box (solvers.objective.search_box)

@@ -38,7 +38,7 @@ the terminal energy is SOC-independent), comparable with ``terminal_energy_kwh``
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import cvxpy as cp
 import numpy as np
@@ -91,8 +91,7 @@ def mode_costs(cycle: DriveCycle, vehicle: Vehicle, powertrain: DualMotorPowertr
     shape = rule.mode.shape + (N_MODES,)
     energy, lower, allowed = np.zeros(shape), np.zeros(shape), np.zeros(shape, dtype=bool)
     for m in range(N_MODES):
-        forced = _PreferModeStrategy(strategy.mg1_max_speed_kmh, strategy.mg2_max_speed_kmh, strategy.hysteresis_kmh,
-                                     strategy.regen, strategy.split, strategy.split_points, mode=m)
+        forced = _PreferModeStrategy(**{f.name: getattr(strategy, f.name) for f in fields(RuleBasedStrategy)}, mode=m)
         res = simulate_dual(cycle, vehicle, powertrain, forced, battery=False, demand=demand)
         e = res.battery_power_w * res.dt_s / J_PER_KWH
         energy[..., m] = e

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 from cvxpy.constraints import Inequality
 
+from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MotorSpec
 from formulations.transmission import (
     _traction_per_torque,
@@ -119,7 +120,7 @@ def power_problem(vehicle: Vehicle, targets: list[str] | None = None) -> cp.Prob
     names = list(reqs) if targets is None else list(targets)
     unknown = [n for n in names if n not in reqs]
     if unknown or not names:
-        raise ValueError(f"power_problem: unknown or no targets {unknown}; choose from {list(reqs)}")
+        raise InputError(f"power_problem: unknown or no targets {unknown}; choose from {list(reqs)}")
     p_kw = cp.Variable(name="p_max_kw")
     constraints = [_named(p_kw >= _parameter(f"p_req_{n}_kw", reqs[n] / W_PER_KW), n) for n in names]
     return cp.Problem(cp.Minimize(p_kw), constraints)
@@ -143,7 +144,7 @@ def battery_problem(vehicle: Vehicle, pack_voltage_v: float = 360.0, soc_window:
     zeta = _parameter("soc_window", soc_window)
     w1_kwh = _parameter("energy_required_kwh", j_to_kwh(cruise_energy_j(vehicle)))
     constraints = [
-        _named(pack_energy_kwh == u_v * capacity_ah / 1000.0, "pack_energy"),
+        _named(pack_energy_kwh == u_v * capacity_ah / W_PER_KW, "pack_energy"),  # V·Ah = Wh -> kWh
         _named(zeta * pack_energy_kwh >= w1_kwh, "range_eq12"),
     ]
     return cp.Problem(cp.Minimize(capacity_ah), constraints)
@@ -210,7 +211,7 @@ def _objective(variable: cp.Variable, sense: str):
         return cp.Minimize(variable)
     if sense == "max":
         return cp.Maximize(variable)
-    raise ValueError(f"sense must be 'min' or 'max', got {sense!r}")
+    raise InputError(f"sense must be 'min' or 'max', got {sense!r}")
 
 
 def solve_ratio_interval(vehicle: Vehicle, max_torque_nm: float, max_speed_rpm: float) -> tuple[float, float]:
