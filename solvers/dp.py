@@ -452,6 +452,7 @@ def evaluate_dp(
     soc_init: float = 0.9,
     n_speeds: int = DEFAULT_N_SPEEDS,
     costs: TransitionCosts | None = None,
+    battery=True,
 ) -> dict:
     """``studies.evaluate --strategy dp``: the DP-optimal control of one design, re-simulated with the
     battery. Returns the evaluate --json keys (of the re-simulation) plus ``dp_energy_kwh`` and
@@ -461,11 +462,11 @@ def evaluate_dp(
     strategy = strategy or RuleBasedStrategy()
     demand = wheel_demand(cycle, vehicle)
     dp = solve_dp(cycle, vehicle, powertrain, strategy, n_speeds, costs, demand=demand)
-    res, resim_j = resimulate(dp, vehicle, powertrain, strategy, battery=True, soc_init=soc_init, demand=demand)
+    res, resim_j = resimulate(dp, vehicle, powertrain, strategy, battery=battery, soc_init=soc_init, demand=demand)
     rel = float(abs(resim_j[0] - dp.dc_energy_j[0]) / max(abs(dp.dc_energy_j[0]), 1.0))
     if rel > _RECURSION_CHECK_REL:
         raise RuntimeError(f"DP: re-simulated policy gives {resim_j[0]:.6f} J, the DP {dp.dc_energy_j[0]:.6f} J")
-    rule_soc = simulate_dual(cycle, vehicle, powertrain, strategy, battery=True, soc_init=soc_init, demand=demand)
+    rule_soc = simulate_dual(cycle, vehicle, powertrain, strategy, battery=battery, soc_init=soc_init, demand=demand)
     out = res.summary()
     out.update({
         "strategy": "dp",

@@ -233,6 +233,7 @@ def compare_with_backward(
     driver: PIDriver | None = None,
     dt_s: float = DEFAULT_DT_S,
     soc_init: float = 0.9,
+    battery=True,
 ) -> tuple[dict, ForwardResult]:
     """The forward run beside the backward model on the same cycle (ΔSOC × nominal pack energy).
 
@@ -243,11 +244,11 @@ def compare_with_backward(
     driven trace under the strategy: 0 when every demand was delivered), ``max_accelerator`` (the
     largest AP against the active mode's envelope), ``energy_measure`` and ``dt_s``."""
     strategy = strategy or RuleBasedStrategy()
-    forward = simulate_forward(cycle, vehicle, powertrain, strategy, driver, dt_s, soc_init=soc_init)
-    backward = float(simulate_dual(cycle, vehicle, powertrain, strategy, soc_init=soc_init).energies_kwh()[0])
-    resampled = float(
-        simulate_dual(resample_cycle(cycle, dt_s), vehicle, powertrain, strategy, soc_init=soc_init).energies_kwh()[0]
-    )
+    forward = simulate_forward(cycle, vehicle, powertrain, strategy, driver, dt_s, battery=battery, soc_init=soc_init)
+    backward = float(simulate_dual(cycle, vehicle, powertrain, strategy, battery=battery,
+                                   soc_init=soc_init).energies_kwh()[0])
+    resampled = float(simulate_dual(resample_cycle(cycle, dt_s), vehicle, powertrain, strategy, battery=battery,
+                                    soc_init=soc_init).energies_kwh()[0])
     out = {
         "cycle": cycle.name,
         "dt_s": float(np.mean(forward.trace.dt_s)),

@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from formulations.battery import BatteryPack
 from formulations.cycle import DriveCycle, load_cycle
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, MotorModel, make_motor
@@ -148,6 +149,7 @@ class DesignObjective:
     strategy: RuleBasedStrategy = field(default_factory=RuleBasedStrategy)
     measure: str = "terminal"
     soc_init: float = 0.9
+    battery: BatteryPack | None = None  # the pack of measure "soc" (default: the paper's)
     max_design_steps: int = _DEFAULT_MAX_DESIGN_STEPS
     n_evaluations: int = 0  # designs evaluated so far (simulated or not)
 
@@ -208,7 +210,7 @@ class DesignObjective:
 
     def _simulate(self, cycle: DriveCycle, demand: WheelDemand, excused: np.ndarray, x: np.ndarray):
         powertrain = DualMotorPowertrain(self.mg1, self.mg2, x[:, 0], x[:, 1], x[:, 2])
-        battery = self.measure == "soc"
+        battery = (self.battery or True) if self.measure == "soc" else False
         result = simulate_dual(cycle, self.vehicle, powertrain, self.strategy, battery=battery,
                                soc_init=self.soc_init, demand=demand)
         miss = result.trace_miss_mask()  # the steps summary()["trace_miss"] counts

@@ -73,7 +73,7 @@ def evaluate(args: argparse.Namespace) -> dict:
     if args.strategy == "dp":
         from solvers.dp import evaluate_dp
 
-        return evaluate_dp(cycle, vehicle, powertrain, strategy, soc_init=soc_init)
+        return evaluate_dp(cycle, vehicle, powertrain, strategy, soc_init=soc_init, battery=battery)
     return simulate_dual(cycle, vehicle, powertrain, strategy, battery=battery, soc_init=soc_init).summary()
 
 

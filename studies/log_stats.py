@@ -77,8 +77,12 @@ def main(argv: list[str] | None = None) -> int:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=args.out.parent, suffix=".csv.tmp")
         os.close(fd)
-        table.to_csv(tmp, index=False)
-        os.replace(tmp, args.out)
+        try:
+            table.to_csv(tmp, index=False)
+            os.replace(tmp, args.out)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
     return 0
 
 

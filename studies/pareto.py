@@ -80,6 +80,7 @@ class TwoObjectives:
         self.energy = DesignObjective(
             cycles=objective_cycles(settings.cycles), vehicle=self.vehicle, mg1=self.mg1, mg2=self.mg2,
             strategy=ctx.strategy, measure="soc", soc_init=ctx.config.get("battery", "soc_init"),
+            battery=ctx.battery,
         )
 
     def evaluate(self, x: np.ndarray) -> dict[str, np.ndarray]:

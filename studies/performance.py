@@ -95,10 +95,11 @@ def forward_udds(ctx: StudyContext) -> tuple[dict, pd.DataFrame]:
     cycle = load_cycle(FORWARD_CYCLE)
     soc_init = ctx.config.get("battery", "soc_init")
     driver = PIDriver()
-    out, run = compare_with_backward(cycle, vehicle, powertrain, ctx.strategy, driver, soc_init=soc_init)
+    out, run = compare_with_backward(cycle, vehicle, powertrain, ctx.strategy, driver, soc_init=soc_init,
+                                     battery=ctx.battery)
     pi_only, _ = compare_with_backward(cycle, vehicle, powertrain, ctx.strategy,
                                        PIDriver(driver.kp_per_s, driver.ki_per_s2, feedforward=False),
-                                       soc_init=soc_init)
+                                       soc_init=soc_init, battery=ctx.battery)
     out.update({
         "design": d.as_dict(),
         "driver": {"kp_per_s": driver.kp_per_s, "ki_per_s2": driver.ki_per_s2, "feedforward": driver.feedforward},

@@ -2,7 +2,7 @@
 (CSV), the figures and the report (LaTeX, and PDF when a TeX engine is present).
 
 Studies run in the order of ``STUDIES``; a later study may use an earlier one's results through
-the context. A study module that does not exist yet is reported as "not built" and skipped.
+the context (the PSO runs once and is shared by transmission, pso_vs_dp, performance and pareto).
 """
 
 from __future__ import annotations
@@ -73,22 +73,9 @@ def selected_studies(only: str | None) -> list[str]:
     return [n for n in STUDIES if n in names]
 
 
-def load_study(name: str):
-    """The study module, or None if it is not built yet."""
-    try:
-        return importlib.import_module(STUDIES[name])
-    except ModuleNotFoundError as exc:
-        if exc.name == STUDIES[name]:
-            return None
-        raise
-
-
 def run_studies(ctx: StudyContext, names: list[str], log=print) -> dict[str, StudyResult]:
     for i, name in enumerate(names, 1):
-        module = load_study(name)
-        if module is None:
-            log(f"[{i}/{len(names)}] {name}: not built yet, skipped")
-            continue
+        module = importlib.import_module(STUDIES[name])
         start = time.perf_counter()
         log(f"[{i}/{len(names)}] {name} ...")
         result = module.run(ctx)

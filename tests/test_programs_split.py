@@ -167,11 +167,18 @@ def test_unconverged_steps_warn_and_fall_back_to_grid():
     d = PAPER_OPTIMIZED_DESIGN
     problem, _ = cycle_problem(load_cycle("UDDS"), d.k, d.i1, d.i0)
     with pytest.warns(RuntimeWarning, match="not converged"):
-        sol, report = programs.solve_detailed(problem, "casadi", ipopt={"max_iter": 1})
+        sol, report = programs.solve_detailed(problem, "casadi", solve_split_grid, ipopt={"max_iter": 1})
     assert report.status != "Solve_Succeeded" and report.fallback_steps.size > 0
     grid = solve_split_grid(problem)
     bad = report.fallback_steps
-    np.testing.assert_array_equal(sol.omega_mg1[bad], solve_split_grid(programs._take(problem, bad)).omega_mg1)
+    np.testing.assert_array_equal(sol.omega_mg1[bad], solve_split_grid(problem.take(bad)).omega_mg1)
+    # without a fallback solver the unconverged steps are an error, never a silent number
+    with pytest.raises(programs.SplitNotConverged, match="not converged"):
+        programs.solve(problem, "casadi", ipopt={"max_iter": 1})
+    # through the solver wrapper the fallback is the grid reference
+    with pytest.warns(RuntimeWarning, match="not converged"):
+        wrapped = solve_split(problem, "casadi", ipopt={"max_iter": 1})
+    np.testing.assert_array_equal(wrapped.omega_mg1, sol.omega_mg1)
     ok = problem.feasible
     np.testing.assert_allclose(sol.electrical_power_w[ok], grid.electrical_power_w[ok], rtol=STEP_REL, atol=1e-2)
 

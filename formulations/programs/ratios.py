@@ -76,6 +76,7 @@ from formulations.planetary import (
     mg1_mode,
     mg2_mode,
 )
+from formulations.programs.split_problem import build_split_problem
 from formulations.transmission import (
     K_BOUNDS,
     PAPER_OPTIMIZED_DESIGN,
@@ -91,7 +92,7 @@ from formulations.transmission import (
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 from solvers.simulate import simulate_dual, wheel_demand
-from solvers.split import build_split_problem, solve_split_grid
+from solvers.split import solve_split_grid
 from solvers.strategy import RuleBasedStrategy
 
 DEFAULT_CYCLES = ("NEDC", "UDDS")
@@ -182,7 +183,7 @@ def _reference_steps(cycles: Sequence[DriveCycle], vehicle: Vehicle, powertrain:
         demand = wheel_demand(cycle, vehicle)
         ref = simulate_dual(cycle, vehicle, powertrain, strategy, battery=False, demand=demand)
         tau = carrier_torque_nm(demand.torque_nm, 1.0, eta)  # ∝ 1/i0: the carrier torque is tau/i0
-        miss = _misses(ref)[0]
+        miss = ref.trace_miss_mask()[0]
         ref_miss[cycle.name] = miss
         driving = (tau > 0) & ~miss
         regen = (tau < 0) & (ref.battery_power_w[0] < 0)  # the reference returned energy here
@@ -193,11 +194,6 @@ def _reference_steps(cycles: Sequence[DriveCycle], vehicle: Vehicle, powertrain:
     cat = [np.concatenate([p[j] for p in parts]) for j in range(6)]
     return _Steps(cat[0].astype(int), cat[1], cat[2], cat[3], cat[4].astype(int), cat[5].astype(bool), dropped,
                   ref_miss)
-
-
-def _misses(res) -> np.ndarray:
-    """Trace-miss steps (n_designs, n_steps), with the threshold of ``SimulationResult.summary()``."""
-    return res.shortfall_w > 1e-9 * max(1.0, float(np.max(np.abs(res.wheel_power_demand_w))))
 
 
 def _design_bounds(vehicle: Vehicle, mg1, mg2) -> tuple[np.ndarray, np.ndarray]:
@@ -409,7 +405,7 @@ def simulate_designs(program: RatioProgram, designs: Sequence[Sequence[float]]) 
         per_cycle[cycle.name] = e
         dc += e
         soc += res.energies_kwh()
-        miss = _misses(res)
+        miss = res.trace_miss_mask()
         steps += miss.sum(axis=1)
         new += (miss & ~program.steps.reference_miss[cycle.name][None, :]).sum(axis=1)
         missed += res.energy_kwh(np.where(miss, res.shortfall_w, 0.0))

@@ -46,7 +46,8 @@ far the returned split's loss lies above the true minimum (the loss is convex in
 around the answer give a piecewise-linear lower bound of the minimum, :func:`convex_lower_bound`);
 a step whose gap exceeds ``CERT_ATOL_W + CERT_RTOL·loss`` (1 mW + 1e-7 of the loss), or whose
 program did not report ``optimal`` (CVXPY), is reported by index in a ``warnings.warn`` and falls
-back to the grid reference (:func:`solvers.split.solve_split_grid`); an unconverged number is never
+back to a fallback solver — ``solvers.split.solve_split`` passes the grid reference; without one the
+steps raise :class:`SplitNotConverged`; an unconverged number is never
 returned. Only parametric (convex, polynomial) motor models are accepted; a map model raises
 :class:`~formulations.errors.InputError` (use ``split="grid"``).
 
@@ -58,6 +59,7 @@ dispatches to.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -68,8 +70,8 @@ import numpy as np
 from formulations.errors import InputError
 from formulations.motor import MotorModel, ParametricMotor, evaluate_polynomial
 from formulations.planetary import coupling_mg2_speed
+from formulations.programs.split_problem import SplitProblem, SplitSolution, finish
 from formulations.units import W_PER_KW
-from solvers.split import SplitProblem, SplitSolution, finish, solve_split_grid
 
 METHODS = ("casadi", "cvxpy")
 MIN_BATCH = 32
@@ -241,8 +243,18 @@ def certify(problem: SplitProblem, omega_mg1: np.ndarray, atol_w: float = CERT_A
     return gap <= atol_w + rtol * np.abs(problem.loss_w(w)), gap
 
 
-def _checked(problem: SplitProblem, omega_mg1: np.ndarray, report: SolveReport, **grid_options) -> SplitSolution:
-    """Certify the program's answer; fall back to the grid on failing steps (with a warning)."""
+Fallback = Callable[[SplitProblem], SplitSolution]
+
+
+class SplitNotConverged(RuntimeError):
+    """Steps the program did not solve to certified optimality, and no fallback was given."""
+
+
+def _checked(problem: SplitProblem, omega_mg1: np.ndarray, report: SolveReport,
+             fallback: Fallback | None) -> SplitSolution:
+    """Certify the program's answer per step; failing steps are named and, with a ``fallback``
+    solver (``solvers.split`` passes the grid reference), re-solved by it with a warning — else an
+    error. An unconverged number is never returned."""
     ok = problem.feasible
     w = np.clip(np.where(ok, omega_mg1, np.nan), problem.lo, problem.hi)
     passed, gap = certify(problem, w)
@@ -251,19 +263,13 @@ def _checked(problem: SplitProblem, omega_mg1: np.ndarray, report: SolveReport, 
     report.max_certified_gap_w = float(np.max(gap[passed], initial=0.0))
     if bad.size:
         shown = ", ".join(str(i) for i in bad[:20]) + (" ..." if bad.size > 20 else "")
-        warnings.warn(
-            f"split ({report.method}): solver status {report.status!r}; {bad.size} of {problem.size} steps "
-            f"not converged (indices {shown}) — using the grid reference for them",
-            RuntimeWarning, stacklevel=4,
-        )
-        grid = solve_split_grid(_take(problem, bad), **grid_options)
-        w[bad] = grid.omega_mg1
+        what = (f"split ({report.method}): solver status {report.status!r}; {bad.size} of {problem.size} steps "
+                f"not converged (indices {shown})")
+        if fallback is None:
+            raise SplitNotConverged(what)
+        warnings.warn(f"{what} — using the fallback solver for them", RuntimeWarning, stacklevel=4)
+        w[bad] = fallback(problem.take(bad)).omega_mg1
     return finish(problem, w, report.method)
-
-
-def _take(p: SplitProblem, idx) -> SplitProblem:
-    return SplitProblem(p.mg1, p.mg2, p.k[idx], p.i1[idx], p.omega_c[idx], p.torque_mg1[idx], p.torque_mg2[idx],
-                        p.lo[idx], p.hi[idx], p.feasible[idx])
 
 
 # --------------------------------------------------------------------------- CasADi / IPOPT
@@ -332,7 +338,7 @@ def build_casadi_program(size: int, **ipopt_options) -> CasadiSplitProgram:
 
 
 def solve_casadi(program: CasadiSplitProgram, problem: SplitProblem,
-                 **grid_options) -> tuple[SplitSolution, SolveReport]:
+                 fallback: Fallback | None = None) -> tuple[SplitSolution, SolveReport]:
     """Solve ``problem`` with a built NLP; returns the checked solution and a :class:`SolveReport`."""
     d = program_data(problem)
     if d.size != program.size:
@@ -349,7 +355,7 @@ def solve_casadi(program: CasadiSplitProgram, problem: SplitProblem,
                          solve_time_s=float(stats.get("t_wall_total", np.nan)), iterations=stats.get("iter_count"))
     # whatever the status, each step is certified on its own (an unconverged step fails and falls back)
     x1 = np.asarray(out["x"]).ravel()[: d.n] * d.scale1_rad_s
-    return _checked(problem, x1, report, **grid_options), report
+    return _checked(problem, x1, report, fallback), report
 
 
 # --------------------------------------------------------------------------- CVXPY / Clarabel
@@ -421,7 +427,8 @@ def build_cvxpy_program(size: int = CVXPY_BLOCK) -> CvxpySplitProgram:
 
 
 def solve_cvxpy(program: CvxpySplitProgram, problem: SplitProblem, solver: str = cp.CLARABEL,
-                solver_options: dict | None = None, **grid_options) -> tuple[SplitSolution, SolveReport]:
+                solver_options: dict | None = None,
+                fallback: Fallback | None = None) -> tuple[SplitSolution, SolveReport]:
     """Solve ``problem`` with a built convex program (Clarabel by default): the steps go through the
     program ``program.size`` at a time (the last block padded), each block a DPP re-solve."""
     size = program.size
@@ -429,7 +436,7 @@ def solve_cvxpy(program: CvxpySplitProgram, problem: SplitProblem, solver: str =
     statuses, solve_time, iterations = [], 0.0, 0
     for start in range(0, problem.size, size):
         block = slice(start, min(start + size, problem.size))
-        d = program_data(_take(problem, block), size)
+        d = program_data(problem.take(block), size)
         program.set_parameters(d)
         try:
             program.problem.solve(solver=solver, **(solver_options or {}))
@@ -446,38 +453,37 @@ def solve_cvxpy(program: CvxpySplitProgram, problem: SplitProblem, solver: str =
             x1[block] = np.asarray(value, dtype=float)[: d.n] * d.scale1_rad_s
     status = statuses[0] if len(set(statuses)) == 1 else "; ".join(sorted(set(statuses)))
     report = SolveReport("cvxpy", status, problem.size, solve_time_s=solve_time, iterations=iterations)
-    return _checked(problem, x1, report, **grid_options), report
+    return _checked(problem, x1, report, fallback), report
 
 
 # --------------------------------------------------------------------------- entry point
-def solve_detailed(problem: SplitProblem, method: str, **options) -> tuple[SplitSolution, SolveReport]:
+def solve_detailed(problem: SplitProblem, method: str, fallback: Fallback | None = None,
+                   **options) -> tuple[SplitSolution, SolveReport]:
     """:func:`solve` plus its :class:`SolveReport`. ``options``: for ``casadi`` IPOPT options
-    (``ipopt={...}``), for ``cvxpy`` ``solver`` / ``solver_options`` / ``block`` (steps per program);
-    ``n_points`` etc. go to the grid fallback."""
+    (``ipopt={...}``), for ``cvxpy`` ``solver`` / ``solver_options`` / ``block`` (steps per program).
+    ``fallback`` re-solves steps that fail certification (see :func:`_checked`)."""
     check_parametric(problem)
     if method not in METHODS:
         raise InputError(f"split program: method must be one of {', '.join(METHODS)}, got {method!r}")
     if problem.size == 0:
         return finish(problem, np.zeros(0), method), SolveReport(method, "empty", 0)
-    grid_keys = {"n_points", "refine", "xtol_rad_s", "chunk"}
-    grid_options = {key: value for key, value in options.items() if key in grid_keys}
-    rest = {key: value for key, value in options.items() if key not in grid_keys}
+    rest = dict(options)
     if method == "casadi":
         program = build_casadi_program(padded_size(problem.size), **rest.pop("ipopt", {}))
         if rest:
             raise InputError(f"split (casadi): unknown options {', '.join(rest)}")
-        return solve_casadi(program, problem, **grid_options)
+        return solve_casadi(program, problem, fallback)
     program = build_cvxpy_program(int(rest.pop("block", CVXPY_BLOCK)))
     unknown = set(rest) - {"solver", "solver_options"}
     if unknown:
         raise InputError(f"split (cvxpy): unknown options {', '.join(sorted(unknown))}")
-    return solve_cvxpy(program, problem, **rest, **grid_options)
+    return solve_cvxpy(program, problem, **rest, fallback=fallback)
 
 
-def solve(problem: SplitProblem, method: str, **options) -> SplitSolution:
+def solve(problem: SplitProblem, method: str, fallback: Fallback | None = None, **options) -> SplitSolution:
     """Eq. (26) for every step of ``problem`` with ``casadi`` (IPOPT) or ``cvxpy`` (Clarabel), checked
-    per step (failures warn and fall back to the grid reference)."""
-    return solve_detailed(problem, method, **options)[0]
+    per step (failures go to ``fallback`` with a warning, or raise :class:`SplitNotConverged`)."""
+    return solve_detailed(problem, method, fallback, **options)[0]
 
 
 def clear_program_caches() -> None:
