@@ -631,6 +631,38 @@ def _check_processed(
     validate_trace(label, grid, speed_kmh)  # the cycle validator itself, unchanged
 
 
+def _common_meta(records: LogRecords, method: str, time_s: np.ndarray) -> dict:
+    """The part of a processed cycle's ``meta`` that every log path shares."""
+    return {
+        "method": method,
+        "source": records.source,
+        "start_time": records.start_time,
+        "n_records": records.n_records,
+        **records.notes,
+        "time_gaps": int(np.sum(np.diff(time_s) > 1.0 + 1e-9)),
+    }
+
+
+def _smoothing_meta(smooth_s: float, before_m: float, unsmoothed_m: float, after_m: float,
+                    accel_before_ms2: float, accel_after_ms2: float) -> dict:
+    """Filter and distance bookkeeping: the distance before any processing, before smoothing and after
+    (m), their relative changes, and the largest |acceleration| before and after (m/s²)."""
+    def rel(new: float, old: float) -> float:
+        return (new - old) / old if old > 0 else 0.0
+
+    return {
+        "filter": _filter_name(smooth_s),
+        "smooth_s": float(smooth_s),
+        "distance_before_m": before_m,
+        "distance_unsmoothed_m": unsmoothed_m,
+        "distance_after_m": after_m,
+        "distance_change_rel": rel(after_m, before_m),
+        "smoothing_change_rel": rel(after_m, unsmoothed_m),
+        "max_abs_accel_before_ms2": accel_before_ms2,
+        "max_abs_accel_after_ms2": accel_after_ms2,
+    }
+
+
 def cycle_from_fixes(
     records: LogRecords,
     *,
@@ -659,11 +691,7 @@ def cycle_from_fixes(
     _check_processed(records, grid, v_kmh, smooth_s, t)
     before, after = _trapz_m(grid, v_raw_kmh), _trapz_m(grid, v_kmh)
     meta = {
-        "method": "gps positions",
-        "source": records.source,
-        "start_time": records.start_time,
-        "n_records": records.n_records,
-        **records.notes,
+        **_common_meta(records, "gps positions", t),
         "earth_radius_m": EARTH_RADIUS_M,
         "distance_formula": "haversine",
         "stop_speed_kmh": stop_speed_kmh,
@@ -676,18 +704,9 @@ def cycle_from_fixes(
         "discontinuity_m": rep.discontinuity_m,
         "repaired_outages": rep.outages + rep.jumps,
         "stop_fixes": rep.stop_fixes,
-        "time_gaps": int(np.sum(np.diff(t) > 1.0 + 1e-9)),
         "path_length_raw_m": float(raw_steps.sum()),
         "path_length_m": float(dist_k[-1]),
-        "filter": _filter_name(smooth_s),
-        "smooth_s": float(smooth_s),
-        "distance_before_m": before,
-        "distance_unsmoothed_m": before,
-        "distance_after_m": after,
-        "distance_change_rel": (after - before) / before if before > 0 else 0.0,
-        "smoothing_change_rel": (after - before) / before if before > 0 else 0.0,
-        "max_abs_accel_before_ms2": _max_accel(grid, v_raw_kmh),
-        "max_abs_accel_after_ms2": _max_accel(grid, v_kmh),
+        **_smoothing_meta(smooth_s, before, before, after, _max_accel(grid, v_raw_kmh), _max_accel(grid, v_kmh)),
     }
     return DriveCycle(name or Path(records.source).stem, grid, v_kmh, source=records.source, meta=meta)
 
@@ -715,27 +734,14 @@ def cycle_from_speed_log(
     dh = _trapz_m(t, v_dh)
     before, unsmoothed, after = _trapz_m(grid, np.interp(grid, t, v_log)), _trapz_m(grid, v_grid), _trapz_m(grid, v_kmh)
     meta = {
-        "method": f"logged speed (column {records.speed_column!r})",
-        "source": records.source,
-        "start_time": records.start_time,
-        "n_records": records.n_records,
-        **records.notes,
+        **_common_meta(records, f"logged speed (column {records.speed_column!r})", t),
         "dehold": bool(dehold_runs),
         "dehold_stop_speed_kmh": stop_speed_kmh,
         "held_samples_replaced": replaced,
-        "time_gaps": int(np.sum(np.diff(t) > 1.0 + 1e-9)),
         "longest_gap_s": float(np.max(np.diff(t))),
-        "filter": _filter_name(smooth_s),
-        "smooth_s": float(smooth_s),
         "distance_logged_m": raw,
         "distance_dehold_m": dh,
-        "distance_before_m": before,
-        "distance_unsmoothed_m": unsmoothed,
-        "distance_after_m": after,
-        "distance_change_rel": (after - before) / before if before > 0 else 0.0,
-        "smoothing_change_rel": (after - unsmoothed) / unsmoothed if unsmoothed > 0 else 0.0,
-        "max_abs_accel_before_ms2": _max_accel(t, v_log),
-        "max_abs_accel_after_ms2": _max_accel(grid, v_kmh),
+        **_smoothing_meta(smooth_s, before, unsmoothed, after, _max_accel(t, v_log), _max_accel(grid, v_kmh)),
     }
     return DriveCycle(name or Path(records.source).stem, grid, v_kmh, source=records.source, meta=meta)
 

@@ -97,6 +97,12 @@ MG1_SPEC = MotorSpec("MG1", 15e3, 30e3, 70.0, 145.0, 2000.0, 6200.0, rotor_inert
 MG2_SPEC = MotorSpec("MG2", 30e3, 60e3, 95.0, 190.0, 3000.0, 7500.0, rotor_inertia_kg_m2=0.04)
 
 
+def torque_at_power_nm(power_w, speed_rpm):
+    """Shaft torque that carries ``power_w`` at ``speed_rpm``: T = P/ω, N·m (e.g. the rated torque
+    from the rated power and speed)."""
+    return power_w / rpm_to_rad_s(speed_rpm)
+
+
 def max_torque_nm(spec: MotorSpec, omega_rad_s):
     """Torque envelope magnitude ``min(T_max, P_peak/|ω|)``, N·m; 0 beyond the maximum speed."""
     w = np.abs(np.asarray(omega_rad_s, dtype=float))

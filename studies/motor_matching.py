@@ -34,6 +34,7 @@ import pandas as pd
 
 from formulations.cycle import band_speeds_kmh
 from formulations.data_paths import paper_values
+from formulations.motor import torque_at_power_nm
 from formulations.programs.sizing import solve_mg1_torque
 from formulations.transmission import (
     PAPER_OPTIMIZED_DESIGN,
@@ -45,7 +46,7 @@ from formulations.transmission import (
     motor_rpm_at,
     speed_ratio_kmh_per_rpm,
 )
-from formulations.units import W_PER_KW, rpm_to_rad_s
+from formulations.units import W_PER_KW
 from formulations.vehicle import Vehicle, p_max_grade_w, round_up
 from studies.common import StudyContext, StudyResult, pct_diff
 from studies.cycle_stats import CycleEntry, statistics_of, study_cycles
@@ -119,7 +120,7 @@ def run(ctx: StudyContext) -> StudyResult:
     mg1["zibo_urban_stand_in_max_power_kw"] = zibo_urban["max_power_kw"] if zibo_urban else None
     for block in (mg1, mg2):
         block["rated_torque_nm"] = {
-            d: block["rated_power_kw"] * W_PER_KW / rpm_to_rad_s(block["rated_speed_rpm"][d]) for d in DESIGNS
+            d: torque_at_power_nm(block["rated_power_kw"] * W_PER_KW, block["rated_speed_rpm"][d]) for d in DESIGNS
         }
     torque = {
         d: {
@@ -226,7 +227,8 @@ def _notes(mg1: dict, mg2: dict, ratios: dict, t6: dict, paper_stats: dict, vehi
         "Rated torque": (
             "follows the rated speed (T = P/omega); the paper's own rated power and speed give "
             + " and ".join(
-                f"{t6[m]['rated_power_kw'] * W_PER_KW / rpm_to_rad_s(t6[m]['rated_speed_rpm']):.1f} N m ({m.upper()})"
+                f"{torque_at_power_nm(t6[m]['rated_power_kw'] * W_PER_KW, t6[m]['rated_speed_rpm']):.1f} N m "
+                f"({m.upper()})"
                 for m in ("mg1", "mg2")
             )
         ),
