@@ -16,11 +16,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without install
 
-from formulations.cycle import load_cycle  # noqa: E402
+from formulations.demand import wheel_demand  # noqa: E402
 from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor  # noqa: E402
 from formulations.planetary import DualMotorPowertrain  # noqa: E402
 from formulations.vehicle import Vehicle  # noqa: E402
-from solvers.simulate import simulate_dual, wheel_demand  # noqa: E402
+from iotools.cycles import load_cycle  # noqa: E402
+from solvers.simulate import simulate_dual  # noqa: E402
 
 
 def best_of(fn: Callable[[], object], repeat: int) -> float:

@@ -14,9 +14,9 @@ from functools import cache
 import numpy as np
 import pandas as pd
 
-from formulations.data_paths import COMPONENTS_DIR
 from formulations.errors import InputError
 from formulations.units import S_PER_H
+from iotools.paths import COMPONENTS_DIR
 
 CELLS = {
     # name: (file, nominal capacity Ah, description)

@@ -18,12 +18,12 @@ from pathlib import Path
 from typing import Any
 
 from formulations.battery import CELLS, BatteryPack, load_cell
-from formulations.data_paths import DATA_DIR
 from formulations.errors import InputError
 from formulations.motor import DEFAULT_MOTOR_MODEL, MOTOR_MODELS, MotorSpec, make_motor
 from formulations.transmission import K_BOUNDS, PlanetaryDesign
 from formulations.units import W_PER_KW
 from formulations.vehicle import Vehicle
+from iotools.paths import DATA_DIR
 
 CONFIG_DIR = DATA_DIR / "configs"
 DEFAULT_FILES = ("vehicle.toml", "motors.toml", "battery.toml", "strategy.toml", "study.toml")

@@ -31,9 +31,9 @@ from functools import cache
 import numpy as np
 import pandas as pd
 
-from formulations.data_paths import COMPONENTS_DIR
 from formulations.errors import InputError
 from formulations.units import rad_s_to_rpm, rpm_to_rad_s
+from iotools.paths import COMPONENTS_DIR
 
 DEFAULT_MOTOR_MODEL = "param-pm100"
 DONORS = {"pm25": "MC_PM25", "pm49": "MC_PM49", "pm100": "MC_PM100_UQM"}

@@ -30,24 +30,22 @@ Energy measure (``measure``):
 
 Cycles: the paper uses China_CITY, Zibo_suburban and UDDS. China_CITY is not public (data/cycles/
 README.md); as in the shipped study configuration (data/configs/study.toml) its stand-in is the
-real-road urban stand-in ``Zibo_urban`` of :mod:`formulations.real_road` (14.5 km/h; the paper's
+real-road urban stand-in ``Zibo_urban`` of :mod:`iotools.real_road` (14.5 km/h; the paper's
 design targets Chinese city driving), and ``Zibo_suburban`` is that module's suburban stand-in.
-If :mod:`formulations.real_road` is missing, public cycles take their place with a warning: WVUCITY
-for the urban one (the public cycle closest to China_CITY in the paper's Table 3: 13.6 vs 16.1 km/h,
-79.6 vs 80.3 % of samples at 0-30 km/h) and WVUSUB for the suburban one. Any list of cycle names or
+Any list of cycle names or
 DriveCycle objects can be given instead.
 """
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from formulations.battery import BatteryPack
-from formulations.cycle import DriveCycle, load_cycle
+from formulations.cycle import DriveCycle
+from formulations.demand import WheelDemand, wheel_demand
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, MotorModel, make_motor
 from formulations.planetary import DualMotorPowertrain
@@ -62,29 +60,31 @@ from formulations.transmission import (
 )
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
-from solvers.simulate import WheelDemand, simulate_dual, wheel_demand
+from iotools.cycles import load_cycle
+from solvers.simulate import simulate_dual
 from solvers.strategy import RuleBasedStrategy
 
 PAPER_OBJECTIVE_CYCLES = ("China_CITY", "Zibo_suburban", "UDDS")  # section 3.3.2 (2)
 CYCLE_STAND_INS = {"China_CITY": "Zibo_urban"}  # not public (data/configs/study.toml does the same)
-REAL_ROAD_FALLBACKS = {"Zibo_suburban": "WVUSUB", "Zibo_urban": "WVUCITY"}  # if formulations.real_road is absent
 MEASURES = ("terminal", "soc")
 CONSTRAINT_NAMES = ("g19_grade", "g20_adhesion", "g21_top_speed", "g_trace_miss_kwh")
 _DEFAULT_MAX_DESIGN_STEPS = 400_000  # designs x steps per simulate_dual call (bounds the memory)
 
 
 def resolve_cycle_name(name: str) -> str:
-    """The cycle actually loaded for a paper name (China_CITY -> Zibo_urban; Zibo_* -> the real-road
-    stand-in, or a public fallback when formulations.real_road does not exist)."""
-    name = CYCLE_STAND_INS.get(name, name)
-    if name in REAL_ROAD_FALLBACKS:
-        try:
-            from formulations import real_road  # noqa: F401
-        except ModuleNotFoundError:
-            fallback = REAL_ROAD_FALLBACKS[name]
-            warnings.warn(f"formulations.real_road not found: {name} falls back to {fallback}", stacklevel=2)
-            return fallback
-    return name
+    """The cycle actually loaded for a paper cycle name.
+
+    Parameters
+    ----------
+    name : str
+        A cycle name as the paper writes it (e.g. ``China_CITY``).
+
+    Returns
+    -------
+    str
+        The name to load: ``China_CITY`` -> ``Zibo_urban`` (its real-road stand-in), others unchanged.
+    """
+    return CYCLE_STAND_INS.get(name, name)
 
 
 def unavoidable_miss(demand: WheelDemand, vehicle: Vehicle, mg1=MG1_SPEC, mg2=MG2_SPEC) -> np.ndarray:

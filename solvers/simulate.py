@@ -20,6 +20,7 @@ import numpy as np
 
 from formulations.battery import BatteryPack, PackTrace, default_pack, simulate_pack
 from formulations.cycle import DriveCycle
+from formulations.demand import WheelDemand, wheel_demand
 from formulations.planetary import (
     MODE_DUAL,
     MODE_MG1,
@@ -34,7 +35,7 @@ from formulations.planetary import (
     wheel_torque_nm,
 )
 from formulations.units import J_PER_KWH, ms_to_kmh
-from formulations.vehicle import Vehicle, road_load_force_n
+from formulations.vehicle import Vehicle
 from solvers.split import build_split_problem, coupling_torque_capacity_nm, park_idle_sun, solve_split
 from solvers.strategy import RuleBasedStrategy
 
@@ -47,26 +48,6 @@ def regen_without_gain(carrier_torque_nm, electrical_power_w):
     """True where braking through the motors would not return energy (``T_c < 0`` and ``P_el ≥ 0``):
     there the motors are switched off and the friction brakes take the braking (DESIGN §8)."""
     return (np.asarray(carrier_torque_nm) < 0.0) & (np.asarray(electrical_power_w) >= 0.0)
-
-
-@dataclass(frozen=True)
-class WheelDemand:
-    """What the cycle asks of the wheels in each interval; arrays (n_steps,)."""
-
-    dt_s: np.ndarray
-    speed_ms: np.ndarray  # v̄
-    omega_rad_s: np.ndarray  # wheel speed v̄/r
-    torque_nm: np.ndarray  # F·r
-    power_w: np.ndarray  # F·v̄
-    moving: np.ndarray
-
-
-def wheel_demand(cycle: DriveCycle, vehicle: Vehicle) -> WheelDemand:
-    """Road load of each interval (eq. 18's bracket on the interval scheme)."""
-    v = cycle.mean_speed_ms
-    force = road_load_force_n(vehicle, v, cycle.accel_ms2, cycle.grade_rad, cycle.moving)
-    r = vehicle.wheel_radius_m
-    return WheelDemand(cycle.dt_s, v, v / r, force * r, force * v, cycle.moving)
 
 
 @dataclass(frozen=True)

@@ -29,12 +29,14 @@ from formulations.config import (
     build_vehicle,
     load_config,
 )
-from formulations.cycle import DriveCycle, load_cycle
+from formulations.cycle import DriveCycle
 from formulations.errors import InputError
 from formulations.transmission import PlanetaryDesign
+from iotools.cycles import load_cycle
+from iotools.real_road import REAL_ROAD_STAND_INS
 
 # The real-road stand-ins for the paper's Zibo traces (and a second suburban trace), data/real_road.
-REAL_ROAD_CYCLES = ("Zibo_urban", "Zibo_suburban", "Munich_suburban")
+REAL_ROAD_CYCLES = tuple(REAL_ROAD_STAND_INS)
 
 
 @dataclass

@@ -7,9 +7,9 @@ eq. (18) at the samples). Bands are the paper's (``paper_values()["cycle_stats"]
 
 Rows beyond the paper's: ``WLTC_3b`` (the regulation class 3b, compared with the paper's WLTC
 values) and ``Munich_suburban`` (a second suburban stand-in, compared with Zibo_suburban) when
-:mod:`formulations.real_road` provides it. China_CITY is not public: its row keeps the paper's
+:mod:`iotools.real_road` provides it. China_CITY is not public: its row keeps the paper's
 values and ours stay blank. The Zibo traces are not public either: their rows use stand-ins
-loaded by ``load_cycle("Zibo_urban")`` etc. through :mod:`formulations.real_road`; while that
+loaded by ``load_cycle("Zibo_urban")`` etc. through :mod:`iotools.real_road`; while that
 module is missing the rows say "stand-in not available".
 
 results.json ``cycle_stats``: one entry per cycle we could compute (DESIGN §7 keys plus
@@ -22,10 +22,13 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from formulations.cycle import DriveCycle, cycle_statistics, load_cycle
-from formulations.data_paths import paper_values
+from formulations.cycle import DriveCycle
+from formulations.cycle_statistics import cycle_statistics
 from formulations.errors import InputError
 from formulations.vehicle import Vehicle
+from iotools.cycles import load_cycle
+from iotools.paths import paper_values
+from iotools.real_road import REAL_ROAD_STAND_INS
 from studies.common import StudyContext, StudyResult, pct_diff
 
 README = "data/cycles/README.md"
@@ -50,14 +53,6 @@ NOTES = {
     "other columns are independent evidence; bands are the paper's",
     "Zibo_suburban": "stand-in, not the paper's trace; bands are the paper's",
     "Munich_suburban": "extra stand-in compared with the paper's Zibo_suburban values and bands",
-}
-# The real-road stand-ins (data/real_road/README.md); formulations.real_road loads them.
-STAND_INS = {
-    "Zibo_urban": "Rabat T2 urban excerpt (Renault Twizy CAN speed; the 31-min window whose average is "
-    "closest to the paper's 14.5 km/h)",
-    "Zibo_suburban": "Rabat T1 (Renault Twizy CAN speed, whole 45-km trip: urban roads and a ring road)",
-    "Munich_suburban": "Munich BMW GPS trace (extra suburban stand-in; includes a motorway section, so it is "
-    "faster than the paper's suburban trace)",
 }
 # Extra rows: name -> the paper row whose bands and values they are compared with.
 EXTRA_ROWS = {"WLTC_3b": "WLTC", "Munich_suburban": "Zibo_suburban"}
@@ -100,10 +95,10 @@ def study_cycles(ctx: StudyContext | None = None) -> dict[str, CycleEntry]:
         if real_road:
             try:
                 cycle = load_cycle(name)
-            except (ImportError, InputError) as exc:  # formulations.real_road not written yet / no such trace
-                data = f"stand-in not available: {STAND_INS[name]} ({type(exc).__name__}: {exc})"
+            except InputError as exc:  # a stand-in whose data do not load
+                data = f"stand-in not available: {REAL_ROAD_STAND_INS[name]} ({type(exc).__name__}: {exc})"
             else:  # the loader's own record of what it built, when it gives one
-                data = f"stand-in: {cycle.meta.get('description', STAND_INS[name])}"
+                data = f"stand-in: {cycle.meta.get('description', REAL_ROAD_STAND_INS[name])}"
                 source = cycle.meta.get("source_file") or cycle.source.rsplit("/", 1)[-1]
                 data += f" ({source})" if source else ""
             if name == "Munich_suburban" and cycle is None:

@@ -16,12 +16,13 @@ import numpy as np
 import pandas as pd
 
 from formulations.battery import BatteryPack
-from formulations.cycle import DriveCycle, load_cycle
-from formulations.data_paths import paper_values
+from formulations.cycle import DriveCycle
 from formulations.motor import MOTOR_MODELS, make_motor
 from formulations.planetary import MODE_NAMES, DualMotorPowertrain, SingleMotorPowertrain
 from formulations.units import rad_s_to_rpm, rpm_to_rad_s
 from formulations.vehicle import Vehicle
+from iotools.cycles import load_cycle
+from iotools.paths import paper_values
 from solvers.simulate import SimulationResult, simulate_dual, simulate_single
 from solvers.strategy import RuleBasedStrategy
 from studies.common import REAL_ROAD_CYCLES, StudyContext, StudyResult, available_cycles, pct_diff

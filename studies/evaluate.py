@@ -19,10 +19,10 @@ from formulations.config import (
     build_vehicle,
     load_config,
 )
-from formulations.cycle import load_cycle
 from formulations.motor import MOTOR_MODELS
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
 from formulations.transmission import PlanetaryDesign
+from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual, simulate_single
 from solvers.split import SPLIT_METHODS
 from studies.common import add_config_flags, add_debug_flag, jsonable, run_cli

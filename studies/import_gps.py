@@ -1,7 +1,7 @@
 """``python -m studies.import_gps LOG.gpx|LOG.csv|LOG.json --out CYCLE.csv``: a logged drive -> 1 Hz cycle.
 
 Writes ``time_s,speed_kmh`` (1 Hz, time from 0) that :func:`formulations.cycle.load_cycle` accepts, through the
-pipeline of :mod:`formulations.gps` (haversine distance, held-fix/outage repair, or de-hold of a logged speed;
+pipeline of :mod:`iotools.log_pipeline` (haversine distance, held-fix/outage repair, or de-hold of a logged speed;
 centred moving average; the unchanged cycle validator). Prints one summary line. Bad input exits 2 with a
 one-line error (a traceback only with ``--debug``); no partial output is left behind: the cycle is written to a
 temporary file in the output folder, checked with ``load_cycle`` and then renamed.
@@ -16,13 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from formulations.cycle import DriveCycle, load_cycle
+from formulations.cycle import DriveCycle
 from formulations.errors import InputError
-from formulations.gps import (
-    DEFAULT_MAX_JUMP_SPEED_KMH,
-    DEFAULT_SMOOTH_S,
-    log_to_cycle,
-)
+from iotools.cycles import load_cycle
+from iotools.log_pipeline import DEFAULT_MAX_JUMP_SPEED_KMH, DEFAULT_SMOOTH_S, log_to_cycle
 from studies.common import add_debug_flag, run_cli
 
 

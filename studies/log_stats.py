@@ -2,7 +2,7 @@
 drives — a folder of logs (GPX, GPS CSV, ``time_s,speed_kmh`` cycle CSV) or single files.
 
 Each log goes through the same loader as everywhere else (:func:`formulations.cycle.load_cycle`:
-GPS logs are repaired and smoothed by :mod:`formulations.gps`), and the statistics are those of
+GPS logs are repaired and smoothed by :mod:`iotools.log_pipeline`), and the statistics are those of
 :func:`formulations.cycle.cycle_statistics` for the configured vehicle.
 """
 
@@ -16,8 +16,9 @@ from pathlib import Path
 import pandas as pd
 
 from formulations.config import build_vehicle, load_config
-from formulations.cycle import cycle_statistics, load_cycle
+from formulations.cycle_statistics import cycle_statistics
 from formulations.errors import InputError
+from iotools.cycles import load_cycle
 from studies.common import add_config_flags, add_debug_flag, run_cli
 
 LOG_SUFFIXES = (".csv", ".gpx", ".json")

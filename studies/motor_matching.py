@@ -12,7 +12,7 @@ The paper's reasoning, made into explicit rules (each one a function below):
   WVUINTER, INDIA_HWY_SAMPLE, Zibo_suburban) and WLTC -> 30 kW.
 * MG2 peak power = the largest demand power of the suburban cycles, rounded up to 10 kW (paper:
   Zibo_suburban's 55.5 -> 60 kW). Ours uses the public suburban cycles and our Zibo_suburban
-  stand-in when :mod:`formulations.real_road` provides it (else the public ones only).
+  stand-in when :mod:`iotools.real_road` provides it (else the public ones only).
 * Rated speeds, eq. (13) ``n = u·i/(0.377·r)`` at a representative speed of the high-frequency
   speed band: the mean speed of the *moving* samples inside the band, pooled over the group's
   cycles (sample-weighted; standstill is dropped because a 0-30 km/h band counts it): MG1 over the
@@ -32,8 +32,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from formulations.cycle import band_speeds_kmh
-from formulations.data_paths import paper_values
+from formulations.cycle_statistics import band_speeds_kmh
 from formulations.motor import torque_at_power_nm
 from formulations.programs.sizing import solve_mg1_torque
 from formulations.transmission import (
@@ -48,6 +47,7 @@ from formulations.transmission import (
 )
 from formulations.units import W_PER_KW
 from formulations.vehicle import Vehicle, p_max_grade_w, round_up
+from iotools.paths import paper_values
 from studies.common import StudyContext, StudyResult, pct_diff
 from studies.cycle_stats import CycleEntry, statistics_of, study_cycles
 from studies.sizing import battery_sizing

@@ -26,10 +26,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from formulations.cycle import load_cycle
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
 from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, mg1_max_grade_pct
 from formulations.vehicle import Vehicle
+from iotools.cycles import load_cycle
 from solvers.forward import PIDriver, compare_with_backward
 from solvers.performance import DEFAULT_COUPLING_POINTS, full_load_performance
 from studies.common import StudyContext, StudyResult, pso_design

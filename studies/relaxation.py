@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import pandas as pd
 
-from formulations.cycle import load_cycle
 from formulations.planetary import DualMotorPowertrain
 from formulations.programs.relaxed import relaxation_bounds
+from iotools.cycles import load_cycle
 from studies.common import REAL_ROAD_CYCLES, StudyContext, StudyResult, available_cycles
 
 CYCLES = ("NEDC", "UDDS", "WLTC")

@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import pandas as pd
 
-from formulations.data_paths import paper_values
 from formulations.motor import MotorSpec
 from formulations.programs import sizing as programs
 from formulations.units import W_PER_KW, j_to_kwh
 from formulations.vehicle import BatterySizing, Vehicle, round_up, size_battery, size_power
+from iotools.paths import paper_values
 from studies.common import StudyContext, StudyResult, pct_diff
 
 POWER_ROUNDING_KW = 10.0  # section 3.1.1: "after rounding" 77.5 -> 80 kW

@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import pandas as pd
 
-from formulations.cycle import load_cycle
-from formulations.data_paths import paper_values
 from formulations.motor import MotorSpec
 from formulations.planetary import DualMotorPowertrain
 from formulations.programs.sizing import solve_mg1_ratio_interval, solve_ratio_interval
@@ -43,6 +41,8 @@ from formulations.transmission import (
     ratio_bounds,
 )
 from formulations.vehicle import Vehicle
+from iotools.cycles import load_cycle
+from iotools.paths import paper_values
 from solvers.simulate import simulate_dual
 from studies.common import StudyContext, StudyResult, pct_diff
 from studies.pso_vs_dp import run_paper_pso

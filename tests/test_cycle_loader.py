@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from formulations import real_road
-from formulations.cycle import SHIPPED_CYCLES, load_cycle, read_cycle_csv, validate_trace
+from formulations.cycle import validate_trace
 from formulations.errors import InputError
+from iotools import real_road
+from iotools.cycles import SHIPPED_CYCLES, load_cycle, read_cycle_csv
 
 
 def _cycle_file(tmp_path: Path, text: str, name: str = "cycle.csv") -> Path:
@@ -123,8 +124,8 @@ def test_real_road_names_load_and_pass_validation(name):
 
 def test_line_numbers_count_blank_lines(tmp_path):
     """A blank line inside the file still counts, so the reported line is the editor's line."""
-    from formulations.cycle import read_cycle_csv
     from formulations.errors import InputError
+    from iotools.cycles import read_cycle_csv
 
     path = tmp_path / "gap.csv"
     path.write_text("time_s,speed_kmh\n0,0\n1,1\n\n3,abc\n4,2\n\n")

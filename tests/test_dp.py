@@ -8,12 +8,13 @@ import sys
 import numpy as np
 import pytest
 
-from formulations.cycle import load_cycle
+from formulations.demand import wheel_demand
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
+from iotools.cycles import load_cycle
 from solvers.dp import (
     MODE_REST,
     TransitionCosts,
@@ -25,7 +26,7 @@ from solvers.dp import (
     trajectory_transitions,
     transition_cost_j,
 )
-from solvers.simulate import simulate_dual, wheel_demand
+from solvers.simulate import simulate_dual
 from solvers.strategy import RuleBasedStrategy
 
 VEHICLE = Vehicle()

@@ -1,4 +1,4 @@
-"""The log pipeline (formulations.gps), the real-road stand-ins (formulations.real_road) and the
+"""The log pipeline (iotools.log_pipeline), the real-road stand-ins (iotools.real_road) and the
 ``studies.import_gps`` command line.
 
 Measured numbers pinned here (see data/real_road/README.md for the files):
@@ -25,11 +25,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from formulations import real_road
-from formulations.cycle import MAX_ACCEL_MS2, load_cycle, validate_trace
-from formulations.data_paths import REAL_ROAD_DIR
+from formulations.cycle import MAX_ACCEL_MS2, validate_trace
 from formulations.errors import InputError
-from formulations.gps import (
+from iotools import real_road
+from iotools.cycles import load_cycle
+from iotools.gps_readers import read_log
+from iotools.log_pipeline import (
     EARTH_RADIUS_M,
     cycle_from_fixes,
     cycle_from_speed_log,
@@ -37,9 +38,9 @@ from formulations.gps import (
     haversine_m,
     log_to_cycle,
     moving_average,
-    read_log,
     repair_fixes,
 )
+from iotools.paths import REAL_ROAD_DIR
 
 RAW = REAL_ROAD_DIR / "raw"
 MUNICH_GPX = RAW / "munich_bmw_barefoot_x0001-001.gpx"
@@ -220,7 +221,7 @@ def test_repair_discontinuity_is_not_counted():
 
 
 def read_log_from_arrays(t, lat, lon):
-    from formulations.gps import LogRecords
+    from iotools.gps_readers import LogRecords
 
     return LogRecords("synthetic", t, tuple(f"line {i + 2}" for i in range(t.size)), lat, lon)
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from formulations.cycle import load_cycle
 from formulations.errors import InputError
 from formulations.transmission import is_feasible
+from iotools.cycles import load_cycle
 from solvers.grid import design_grid, evaluate_designs, run_grid, run_refined_grid
 from solvers.objective import DesignObjective, SearchBox, search_box
 

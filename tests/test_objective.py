@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 from scipy.stats import spearmanr
 
-from formulations.cycle import DriveCycle, load_cycle
+from formulations.cycle import DriveCycle
 from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
 from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, constraint_values, is_feasible
 from formulations.units import J_PER_KWH
+from iotools.cycles import load_cycle
 from solvers.objective import (
     CONSTRAINT_NAMES,
     DesignObjective,

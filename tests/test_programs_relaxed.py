@@ -11,12 +11,13 @@ import itertools
 import numpy as np
 import pytest
 
-from formulations.cycle import DriveCycle, load_cycle
+from formulations.cycle import DriveCycle
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
 from formulations.planetary import DualMotorPowertrain
 from formulations.programs.relaxed import mode_costs, relaxation_bound, shift_lp, viterbi_min
 from formulations.vehicle import Vehicle
+from iotools.cycles import load_cycle
 from studies.common import StudyContext
 
 V = Vehicle()

@@ -25,14 +25,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from formulations.cycle import DriveCycle, load_cycle
+from formulations.cycle import DriveCycle
+from formulations.demand import wheel_demand
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
 from formulations.planetary import DualMotorPowertrain, carrier_torque_nm
 from formulations.programs import split as programs
 from formulations.transmission import PAPER_OPTIMIZED_DESIGN
 from formulations.vehicle import Vehicle
-from solvers.simulate import simulate_dual, wheel_demand
+from iotools.cycles import load_cycle
+from solvers.simulate import simulate_dual
 from solvers.split import build_split_problem, solve_split, solve_split_grid
 from solvers.strategy import RuleBasedStrategy
 
@@ -84,7 +86,7 @@ def test_programs_agree_with_grid_on_shipped_cycles(cycle_name, method):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_programs_agree_with_grid_on_real_road_trace(method):
-    real_road = pytest.importorskip("formulations.real_road")
+    from iotools import real_road
     cycle = real_road.load_cycle("Zibo_urban") if hasattr(real_road, "load_cycle") else load_cycle("Zibo_urban")
     d = PAPER_OPTIMIZED_DESIGN
     problem, dt = cycle_problem(cycle, d.k, d.i1, d.i0)

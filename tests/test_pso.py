@@ -4,8 +4,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from formulations.cycle import DriveCycle, load_cycle
+from formulations.cycle import DriveCycle
 from formulations.errors import InputError
+from iotools.cycles import load_cycle
 from solvers.grid import run_grid
 from solvers.objective import DesignObjective, SearchBox
 from solvers.pso import PSO_DEFAULTS, PsoFailure, run_pso

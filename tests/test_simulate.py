@@ -6,12 +6,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from formulations.battery import BatteryPack, CellData, default_pack, simulate_pack
-from formulations.cycle import SHIPPED_CYCLES, DriveCycle, load_cycle
+from formulations.cycle import DriveCycle
+from formulations.demand import wheel_demand
 from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, make_motor
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain, SingleMotorPowertrain
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
-from solvers.simulate import simulate_dual, simulate_single, wheel_demand
+from iotools.cycles import SHIPPED_CYCLES, load_cycle
+from solvers.simulate import simulate_dual, simulate_single
 from solvers.strategy import RuleBasedStrategy
 
 VEHICLE = Vehicle()
@@ -48,7 +50,6 @@ def test_energy_books_close_on_every_shipped_cycle(name, model):
 
 
 def test_real_road_stand_ins_close_the_books():
-    pytest.importorskip("formulations.real_road")
     for name in ("Zibo_urban", "Zibo_suburban"):
         result = simulate_dual(load_cycle(name), VEHICLE, _dual())
         assert all(_books_gap(result.summary(d)) < 1e-9 for d in range(result.n_designs))

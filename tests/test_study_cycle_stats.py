@@ -7,6 +7,8 @@ data/cycles/README.md) and the regulation WLTC row (the paper used the carculato
 
 import pytest
 
+from formulations.errors import InputError
+from iotools.real_road import REAL_ROAD_STAND_INS
 from studies import cycle_stats
 from studies.common import StudyContext
 
@@ -61,7 +63,6 @@ def test_real_road_rows_name_their_stand_in(result):
 
 
 def test_real_road_stand_ins_when_available(result):
-    pytest.importorskip("formulations.real_road")
     for name in ("Zibo_urban", "Zibo_suburban"):
         r = result.results[name]
         assert set(r) >= STAT_KEYS
@@ -70,18 +71,18 @@ def test_real_road_stand_ins_when_available(result):
 
 
 def without_real_road(monkeypatch):
-    """Make every stand-in fail to load as if formulations.real_road did not exist."""
+    """Make every stand-in fail to load as if its data file were missing."""
     load = cycle_stats.load_cycle
 
     def fake(name):
-        if name in cycle_stats.STAND_INS:
-            raise ImportError("cannot import name 'real_road' from 'formulations'")
+        if name in REAL_ROAD_STAND_INS:
+            raise InputError(f"{name}: data file missing")
         return load(name)
 
     monkeypatch.setattr(cycle_stats, "load_cycle", fake)
 
 
-def test_study_runs_without_the_real_road_module(monkeypatch):
+def test_study_runs_when_the_stand_ins_do_not_load(monkeypatch):
     without_real_road(monkeypatch)
     r = cycle_stats.run(StudyContext())
     assert "Zibo_urban" not in r.results and "Zibo_suburban" not in r.results

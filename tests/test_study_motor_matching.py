@@ -2,8 +2,10 @@
 
 import pytest
 
+from formulations.errors import InputError
 from formulations.transmission import mg1_ratio, motor_rpm_at
 from formulations.vehicle import Vehicle
+from iotools.real_road import REAL_ROAD_STAND_INS
 from studies import cycle_stats, motor_matching
 from studies.common import StudyContext
 
@@ -52,12 +54,12 @@ def test_table6_has_every_row(result):
     assert t["paper"].notna().all()
 
 
-def test_runs_without_the_real_road_module(monkeypatch):
+def test_runs_when_the_stand_ins_do_not_load(monkeypatch):
     load = cycle_stats.load_cycle
 
-    def without_real_road(name):  # every stand-in fails as if formulations.real_road did not exist
-        if name in cycle_stats.STAND_INS:
-            raise ImportError("cannot import name 'real_road' from 'formulations'")
+    def without_real_road(name):  # every stand-in fails as if its data file were missing
+        if name in REAL_ROAD_STAND_INS:
+            raise InputError(f"{name}: data file missing")
         return load(name)
 
     monkeypatch.setattr(cycle_stats, "load_cycle", without_real_road)

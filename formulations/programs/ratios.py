@@ -55,7 +55,8 @@ import casadi
 import numpy as np
 from scipy.stats import qmc
 
-from formulations.cycle import DriveCycle, load_cycle
+from formulations.cycle import DriveCycle
+from formulations.demand import wheel_demand
 from formulations.errors import InputError
 from formulations.motor import (
     MG1_SPEC,
@@ -91,7 +92,8 @@ from formulations.transmission import (
 )
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
-from solvers.simulate import simulate_dual, wheel_demand
+from iotools.cycles import load_cycle
+from solvers.simulate import simulate_dual
 from solvers.split import solve_split_grid
 from solvers.strategy import RuleBasedStrategy
 

@@ -1,7 +1,7 @@
 """Real-road stand-ins for the paper's (non-public) Zibo GPS traces, as named cycles.
 
 Built on the fly from the files shipped in ``data/real_road`` through the log pipeline of
-:mod:`formulations.gps` (see data/real_road/README.md for the files and their quirks), so that the cycle
+:mod:`iotools.log_pipeline` (see data/real_road/README.md for the files and their quirks), so that the cycle
 validator of DESIGN §6 (10 m/s², 250 km/h) holds without being loosened:
 
 * ``Zibo_urban`` -> ``urban_rabat_twizy_T2.csv`` (Rabat CAN speed, 31-min urban excerpt), de-held + smoothed;
@@ -21,9 +21,10 @@ import functools
 from dataclasses import dataclass
 
 from formulations.cycle import DriveCycle
-from formulations.data_paths import REAL_ROAD_DIR
 from formulations.errors import InputError
-from formulations.gps import cycle_from_fixes, cycle_from_speed_log, read_log
+from iotools.gps_readers import read_log
+from iotools.log_pipeline import cycle_from_fixes, cycle_from_speed_log
+from iotools.paths import REAL_ROAD_DIR
 
 # Smoothing of the stand-ins: the shortest centred moving average that brings every trace well inside the
 # validator (max |a| after smoothing: 3.8, 3.3 and 3.0 m/s²); it changes their distance by < 0.01 %

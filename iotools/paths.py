@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import dualmotor_data
@@ -14,8 +15,12 @@ PAPER_TABLES = DATA_DIR / "paper" / "paper_tables.toml"
 
 
 def paper_values() -> dict:
-    """The paper's published table values (``data/paper/paper_tables.toml``)."""
-    import tomllib
+    """The paper's published table values (``data/paper/paper_tables.toml``).
 
+    Returns
+    -------
+    dict
+        The parsed TOML, one table per paper table.
+    """
     with PAPER_TABLES.open("rb") as fh:
         return tomllib.load(fh)

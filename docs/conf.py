@@ -1,0 +1,131 @@
+"""Sphinx configuration of the dualmotor-study documentation site.
+
+Build it with ``python -m sphinx -W --keep-going -b html docs build/docs`` (``pip install -e '.[docs]'``).
+
+The API reference is generated on every build: this file writes ``api/index.rst`` listing the
+packages of ``API_PACKAGES`` that exist in the checkout, and autosummary (recursive) writes one
+page per public module under ``api/``. Modules that are added, moved or removed therefore show up
+(or disappear) without editing the docs; ``docs/api/`` is generated and not under version control.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import sys
+from pathlib import Path
+
+from sphinx.util import logging as sphinx_logging
+
+DOCS = Path(__file__).resolve().parent
+# The checkout whose packages are documented (the test suite builds a copy of docs/ elsewhere).
+ROOT = Path(os.environ.get("DUALMOTOR_ROOT", DOCS.parent)).resolve()
+sys.path.insert(0, str(ROOT))
+
+# Packages in data-flow order; those not (yet) in the checkout are skipped.
+API_PACKAGES_WANTED = ["formulations", "iotools", "solvers", "studies", "report"]
+API_PACKAGES = [name for name in API_PACKAGES_WANTED if (ROOT / name / "__init__.py").is_file()]
+
+project = "dualmotor-study"
+author = "dualmotor-study contributors"
+copyright = "dualmotor-study contributors, MIT licence"
+release = "0.1.0"
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.mathjax",
+    "numpydoc",
+    "myst_parser",
+]
+
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+root_doc = "index"
+templates_path = ["_templates"]
+exclude_patterns = ["_build", "Thumbs.db", ".DS_Store"]
+
+# --- autodoc / autosummary -------------------------------------------------------------------
+autosummary_generate = True
+autosummary_imported_members = False  # document each object once, where it is defined
+# Members are listed by the module template (docs/_templates/autosummary/module.rst), so that
+# each object is described once; private members (leading underscore) are never documented.
+autodoc_default_options = {"undoc-members": False, "private-members": False}
+autodoc_member_order = "bysource"
+autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types (and units)
+autodoc_mock_imports: list[str] = []
+
+# --- numpydoc ----------------------------------------------------------------------------------
+numpydoc_show_class_members = False  # autodoc lists members; avoids duplicate-object warnings
+numpydoc_class_members_toctree = False
+numpydoc_xref_param_type = False
+numpydoc_validation_checks: set[str] = set()
+
+# --- MyST (DESIGN.md, own_car.md) -------------------------------------------------------------
+myst_enable_extensions = ["dollarmath", "colon_fence"]
+myst_heading_anchors = 3
+
+# --- HTML --------------------------------------------------------------------------------------
+html_theme = "alabaster"
+html_title = "dualmotor-study"
+html_static_path: list[str] = []
+
+
+def _write_api_index() -> None:
+    """Write ``api/index.rst`` (the autosummary roots) and drop stale generated pages."""
+    api = DOCS / "api"
+    if api.exists():
+        shutil.rmtree(api)  # pages of moved/removed modules must not linger (they would warn)
+    api.mkdir()
+    lines = [
+        "API reference",
+        "=============",
+        "",
+        "Generated from the docstrings of the packages, in the direction the data flows",
+        "(``formulations`` -> ``iotools`` -> ``solvers`` -> ``studies`` -> ``report``).",
+        "",
+        ".. autosummary::",
+        "   :toctree: .",
+        "   :recursive:",
+        "",
+        *[f"   {name}" for name in API_PACKAGES],
+        "",
+    ]
+    (api / "index.rst").write_text("\n".join(lines), encoding="utf-8")
+
+
+_write_api_index()
+
+
+# --- Known docstring markup problems (temporary) ------------------------------------------------
+# The package docstrings predate numpydoc and use plain-text notation that reST misreads:
+# |x| for a magnitude (an undefined substitution) and a lone * (an unterminated emphasis).
+# The numpydoc rewrite of the docstrings (issue 11) fixes them at the source; until then, only
+# these two docutils messages, and only when they come from a Python docstring (never from the
+# hand-written pages), are dropped so that `sphinx -W` guards everything else. Set
+# DUALMOTOR_DOCS_STRICT=1 to see them; delete this block once the strict build is clean.
+_DOCSTRING_MARKUP_MESSAGES = (
+    "Undefined substitution referenced:",
+    "Inline emphasis start-string without end-string.",
+)
+
+
+class _KnownDocstringMarkupFilter(logging.Filter):
+    """Drop the two docutils messages above when they are located in a docstring."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if getattr(record, "type", None) != "docutils":
+            return True
+        location = str(getattr(record, "location", "") or "")
+        in_docstring = "docstring of " in location or "<autosummary>" in location
+        return not (in_docstring and str(record.msg).startswith(_DOCSTRING_MARKUP_MESSAGES))
+
+
+def setup(app):
+    """Install the docstring-markup filter in front of Sphinx's warning counter."""
+    if os.environ.get("DUALMOTOR_DOCS_STRICT", "") not in ("", "0"):
+        return {"parallel_read_safe": True}
+    for handler in logging.getLogger("sphinx").handlers:
+        if isinstance(handler, sphinx_logging.WarningStreamHandler):
+            handler.filters.insert(0, _KnownDocstringMarkupFilter())
+    return {"parallel_read_safe": True}

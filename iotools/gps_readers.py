@@ -1,0 +1,421 @@
+"""Readers of logged drives: GPX, CSV (time + lat/lon and/or a speed column) and barefoot JSON
+-> :class:`LogRecords` (time in seconds since the first record, positions and/or speed).
+
+Every reader fails with an :class:`~formulations.errors.InputError` that names the file, the line
+(the record for JSON) and the column or element. Exact duplicate records are dropped (counted in
+``notes``); any other non-increasing time is an error. :mod:`iotools.log_pipeline` turns the
+records into a 1 Hz cycle.
+"""
+
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from formulations.cycle import MAX_SPEED_KMH
+from formulations.errors import InputError
+from formulations.units import KMH_PER_MS
+from iotools.csv_table import read_csv_strings
+
+# Column names accepted in CSV logs (matched case-insensitively, surrounding blanks ignored), by priority.
+TIME_COLUMNS = ("time_s", "time", "timestamp", "datetime", "date_time", "utc")
+LAT_COLUMNS = ("lat", "latitude", "lat_deg")
+LON_COLUMNS = ("lon", "lng", "long", "longitude", "lon_deg")
+SPEED_COLUMNS = {  # name -> factor to km/h
+    "speed_kmh": 1.0, "speed": 1.0, "speed_ms": KMH_PER_MS, "speed_mps": KMH_PER_MS, "speed_m_s": KMH_PER_MS,
+}
+DATE_FORMAT = "%m/%d/%Y"  # a separate ``Date`` column (the Rabat logs: M/D/Y)
+
+
+# --------------------------------------------------------------------------- records
+@dataclass(frozen=True)
+class LogRecords:
+    """The usable records of a log, in time order.
+
+    ``time_s`` is seconds since the first record; ``where`` names each record's place in the source
+    (e.g. ``"line 17"``) for error messages. Positions or speed (or both) are present.
+    """
+
+    source: str
+    time_s: np.ndarray
+    where: tuple[str, ...]
+    lat_deg: np.ndarray | None = None
+    lon_deg: np.ndarray | None = None
+    speed_kmh: np.ndarray | None = None
+    speed_column: str = ""
+    start_time: str = ""
+    notes: dict = field(default_factory=dict)
+
+    @property
+    def n_records(self) -> int:
+        return int(self.time_s.size)
+
+    @property
+    def has_positions(self) -> bool:
+        return self.lat_deg is not None
+
+    @property
+    def has_speed(self) -> bool:
+        return self.speed_kmh is not None
+
+
+
+def read_log(path: str | Path, *, date_glitches: str = "drop", speed_column: str | None = None) -> LogRecords:
+    """Read a GPX (``.gpx``), CSV (``.csv`` or ``.txt``) or barefoot JSON (``.json``) log."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: log file not found")
+    suffix = path.suffix.lower()
+    if suffix == ".gpx":
+        return read_gpx(path)
+    if suffix == ".json":
+        return read_barefoot_json(path)
+    if suffix in (".csv", ".txt"):
+        return read_csv_log(path, date_glitches=date_glitches, speed_column=speed_column)
+    raise InputError(f"{path}: unknown log format {suffix or '(no suffix)'!r} (expected .gpx, .csv, .txt or .json)")
+
+
+def read_gpx(path: str | Path) -> LogRecords:
+    """Track points (else route points) of a GPX file; every point needs a ``time``."""
+    import gpxpy
+    import gpxpy.gpx
+
+    path = Path(path)
+    text = _read_text(path)
+    if not text.strip():
+        raise InputError(f"{path}: file is empty (expected a GPX document with track points)")
+    scanned = {tag: _scan_points(path, text, tag) for tag in ("trkpt", "rtept")}  # checks lat/lon per line
+    try:
+        gpx = gpxpy.parse(text)
+    except (gpxpy.gpx.GPXException, ValueError) as exc:  # GPXXMLSyntaxException is a GPXException
+        raise InputError(f"{path}: not a readable GPX file ({_one_line(exc)})") from None
+    points = [p for trk in gpx.tracks for seg in trk.segments for p in seg.points]
+    tag = "trkpt"
+    if not points:
+        points = [p for rte in gpx.routes for p in rte.points]
+        tag = "rtept"
+    if not points:
+        raise InputError(f"{path}: no track points (<trkpt>) or route points (<rtept>) found")
+    scan = scanned[tag] if len(scanned[tag]) == len(points) else [(0, None)] * len(points)
+    where = tuple(f"line {line} (<{tag}> {i + 1})" if line else f"<{tag}> {i + 1}" for i, (line, _) in enumerate(scan))
+    lat = np.array([p.latitude for p in points], dtype=float)
+    lon = np.array([p.longitude for p in points], dtype=float)
+    stamps = np.empty(len(points))
+    for i, p in enumerate(points):
+        if p.time is None:
+            raw = scan[i][1]
+            what = "missing time stamp" if raw is None else f"unparseable time stamp {raw.strip()!r}"
+            raise InputError(f"{path}: {where[i]}, element 'time': {what}")
+        t = pd.Timestamp(p.time)
+        stamps[i] = (t.tz_localize("UTC") if t.tzinfo is None else t).timestamp()  # GPX times are UTC
+    return _finish(
+        path,
+        stamps,
+        where,
+        "element 'time'",
+        lat=lat,
+        lon=lon,
+        lat_label="attribute 'lat'",
+        lon_label="attribute 'lon'",
+        start_time=str(points[0].time),
+    )
+
+
+def _scan_points(path: Path, text: str, tag: str) -> list[tuple[int, str | None]]:
+    """(line, raw time text or None) of each ``<tag>`` element in document order; its ``lat``/``lon`` attributes
+    must be numbers (checked here, where the line is known)."""
+    pattern = re.compile(rf"<(?:[\w.-]+:)?{tag}\b([^>]*?)(?:/>|>(.*?)</(?:[\w.-]+:)?{tag}\s*>)", re.DOTALL)
+    out = []
+    for m in pattern.finditer(text):
+        line = text.count("\n", 0, m.start()) + 1
+        for attr in ("lat", "lon"):
+            a = re.search(rf"\b{attr}\s*=\s*(['\"])(.*?)\1", m.group(1))
+            if a is None:
+                raise InputError(f"{path}: line {line} (<{tag}> {len(out) + 1}), attribute '{attr}': missing")
+            try:
+                float(a.group(2))
+            except ValueError:
+                raise InputError(
+                    f"{path}: line {line} (<{tag}> {len(out) + 1}), attribute '{attr}': not a number {a.group(2)!r}"
+                ) from None
+        tm = re.search(r"<(?:[\w.-]+:)?time\s*>(.*?)</", m.group(2) or "", re.DOTALL)
+        out.append((line, tm.group(1) if tm else None))
+    return out
+
+
+_POINT_RE = re.compile(r"^\s*POINT\s*\(\s*(\S+)\s+(\S+)\s*\)\s*$", re.IGNORECASE)
+
+
+def read_barefoot_json(path: str | Path) -> LogRecords:
+    """The barefoot test-trace JSON: a list of ``{"point": "POINT(lon lat)", "time": "...", ...}``."""
+    path = Path(path)
+    text = _read_text(path)
+    if not text.strip():
+        raise InputError(f"{path}: file is empty (expected a JSON list of {{point, time}} records)")
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg})") from None
+    if not isinstance(data, list):
+        raise InputError(f"{path}: expected a JSON list of records, found {type(data).__name__}")
+    where = tuple(f"record {i + 1}" for i in range(len(data)))
+    lat, lon, times = np.empty(len(data)), np.empty(len(data)), []
+    for i, rec in enumerate(data):
+        if not isinstance(rec, dict):
+            raise InputError(f"{path}: {where[i]}: expected an object with keys 'point' and 'time'")
+        for key in ("point", "time"):
+            if key not in rec:
+                raise InputError(f"{path}: {where[i]}, key '{key}': missing")
+        m = _POINT_RE.match(str(rec["point"]))
+        try:
+            lon[i], lat[i] = float(m.group(1)), float(m.group(2))  # WKT order: lon lat
+        except (AttributeError, ValueError):
+            raise InputError(
+                f"{path}: {where[i]}, key 'point': expected 'POINT(lon lat)', got {rec['point']!r}"
+            ) from None
+        times.append(str(rec["time"]))
+    stamps = _parse_datetimes(path, pd.Series(times, dtype=object), where, "key 'time'")
+    return _finish(
+        path,
+        stamps,
+        where,
+        "key 'time'",
+        lat=lat,
+        lon=lon,
+        lat_label="key 'point'",
+        lon_label="key 'point'",
+        start_time=times[0] if times else "",
+    )
+
+
+def read_csv_log(path: str | Path, *, date_glitches: str = "drop", speed_column: str | None = None) -> LogRecords:
+    """A CSV log with a time column and lat/lon and/or a speed column (see the module docstring for the names).
+
+    Time: a numeric column (seconds), a date-time column (ISO 8601 or similar), or separate ``Date``
+    (:data:`DATE_FORMAT`, M/D/Y) and ``Time`` (H:M:S) columns. With separate columns, rows whose ``Date`` does not
+    parse are logger glitches (the Rabat logs): ``date_glitches="drop"`` drops them (counted in ``notes``),
+    ``"error"`` rejects the file. ``speed_column`` picks the speed column by name (km/h) instead of the defaults.
+    """
+    if date_glitches not in ("drop", "error"):
+        raise InputError(f"date_glitches must be 'drop' or 'error', got {date_glitches!r}")
+    path = Path(path)
+    frame = read_csv_strings(path, "a header with time and lat/lon or speed columns")
+    lines = np.arange(len(frame)) + 2  # line 1 is the header; blank lines are kept as rows, then dropped
+    blank = (frame.apply(lambda col: col.str.strip()) == "").all(axis=1).to_numpy() if len(frame.columns) else []
+    if len(frame):
+        frame, lines = frame.loc[~blank].reset_index(drop=True), lines[~blank]
+    by_lower = {c.lower(): c for c in frame.columns}
+    found = ", ".join(frame.columns) or "none"
+
+    def pick(names) -> str | None:
+        return next((by_lower[n] for n in names if n in by_lower), None)
+
+    lat_col, lon_col = pick(LAT_COLUMNS), pick(LON_COLUMNS)
+    if (lat_col is None) != (lon_col is None):
+        missing = "longitude (lon/lng/longitude)" if lon_col is None else "latitude (lat/latitude)"
+        raise InputError(f"{path}: line 1: missing column {missing} (found {found})")
+    if speed_column is not None:
+        spd_col = by_lower.get(speed_column.strip().lower())
+        if spd_col is None:
+            raise InputError(f"{path}: line 1: missing speed column {speed_column!r} (found {found})")
+        spd_factor = 1.0
+    else:
+        spd_col = pick(SPEED_COLUMNS)
+        spd_factor = SPEED_COLUMNS[spd_col.lower()] if spd_col else 1.0
+    date_col = by_lower.get("date")
+    time_col = pick(TIME_COLUMNS)
+    if time_col is None:
+        raise InputError(
+            f"{path}: line 1: missing time column (one of {', '.join(TIME_COLUMNS)}, or Date + Time) (found {found})"
+        )
+    if lat_col is None and spd_col is None:
+        raise InputError(
+            f"{path}: line 1: missing position columns (lat/latitude + lon/lng/longitude) "
+            f"or a speed column ({', '.join(SPEED_COLUMNS)}) (found {found})"
+        )
+    if frame.empty:
+        raise InputError(f"{path}: no data rows after the header")
+
+    notes: dict = {}
+    if date_col is not None and time_col.lower() == "time":
+        raw_date = frame[date_col].str.strip()
+        day = pd.to_datetime(raw_date, format=DATE_FORMAT, errors="coerce")
+        bad = day.isna().to_numpy()
+        if bad.any():
+            i = int(np.argmax(bad))
+            if date_glitches == "error" or bad.all():
+                raise InputError(
+                    f"{path}: line {lines[i]}, column '{date_col}': unparseable date {raw_date.iloc[i]!r} "
+                    f"(expected M/D/Y)"
+                )
+            notes["dropped_date_glitch_rows"] = int(bad.sum())
+            notes["first_date_glitch_line"] = int(lines[i])
+            frame, lines, day = frame.loc[~bad].reset_index(drop=True), lines[~bad], day[~bad].reset_index(drop=True)
+        where = tuple(f"line {n}" for n in lines)
+        raw_time = frame[time_col].str.strip()
+        tod = pd.to_timedelta(raw_time.where(raw_time != "", "x"), errors="coerce")
+        if tod.isna().any():
+            i = int(np.argmax(tod.isna().to_numpy()))
+            raise InputError(f"{path}: {where[i]}, column '{time_col}': unparseable time {raw_time.iloc[i]!r} (H:M:S)")
+        stamps = ((day + tod) - pd.Timestamp(0)).dt.total_seconds().to_numpy()
+        start_time = f"{frame[date_col].iloc[0]} {raw_time.iloc[0]}"
+    else:
+        where = tuple(f"line {n}" for n in lines)
+        raw_time = frame[time_col].str.strip()
+        numeric = pd.to_numeric(raw_time, errors="coerce")
+        if numeric.notna().all():
+            stamps = numeric.to_numpy(dtype=float)
+            if not np.isfinite(stamps).all():
+                i = int(np.argmax(~np.isfinite(stamps)))
+                raise InputError(f"{path}: {where[i]}, column '{time_col}': not a finite number {raw_time.iloc[i]!r}")
+        else:
+            if numeric.notna().any() and numeric.isna().any() and time_col.lower() == "time_s":
+                i = int(np.argmax(numeric.isna().to_numpy()))
+                what = "empty value" if raw_time.iloc[i] == "" else f"not a number: {raw_time.iloc[i]!r}"
+                raise InputError(f"{path}: {where[i]}, column '{time_col}': {what}")
+            stamps = _parse_datetimes(path, raw_time, where, f"column '{time_col}'")
+        start_time = raw_time.iloc[0]
+
+    lat = lon = speed = None
+    if lat_col is not None:
+        lat = _numeric(path, frame, lat_col, where)
+        lon = _numeric(path, frame, lon_col, where)
+    if spd_col is not None:
+        speed = _numeric(path, frame, spd_col, where) * spd_factor
+    return _finish(
+        path,
+        stamps,
+        where,
+        f"column '{time_col}'",
+        lat=lat,
+        lon=lon,
+        lat_label=f"column '{lat_col}'",
+        lon_label=f"column '{lon_col}'",
+        speed_kmh=speed,
+        speed_label=f"column '{spd_col}'",
+        speed_column=spd_col or "",
+        start_time=start_time,
+        notes=notes,
+    )
+
+
+# --------------------------------------------------------------------------- reader helpers
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not a UTF-8 text file ({_one_line(exc)})") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _parse_datetimes(path: Path, raw: pd.Series, where: tuple[str, ...], label: str) -> np.ndarray:
+    """Seconds since the epoch (UTC; values without a zone are taken as UTC) of date-time strings."""
+    raw = raw.astype(str).str.strip()
+    parsed = pd.to_datetime(raw, utc=True, errors="coerce", format="ISO8601")
+    if parsed.isna().any():
+        fallback = pd.to_datetime(raw[parsed.isna()], utc=True, errors="coerce", format="mixed")
+        parsed = parsed.copy()
+        parsed[parsed.isna()] = fallback
+    if parsed.isna().any():
+        i = int(np.argmax(parsed.isna().to_numpy()))
+        what = "empty value" if raw.iloc[i] == "" else f"unparseable date/time {raw.iloc[i]!r}"
+        raise InputError(f"{path}: {where[i]}, {label}: {what}")
+    return (parsed - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy()
+
+
+def _numeric(path: Path, frame: pd.DataFrame, column: str, where: tuple[str, ...]) -> np.ndarray:
+    raw = frame[column].str.strip()
+    values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
+    bad = ~np.isfinite(values)
+    if bad.any():
+        i = int(np.argmax(bad))
+        what = "empty value" if raw.iloc[i] == "" else f"not a finite number: {raw.iloc[i]!r}"
+        raise InputError(f"{path}: {where[i]}, column '{column}': {what}")
+    return values
+
+
+def _finish(
+    path: Path,
+    stamps: np.ndarray,
+    where: tuple[str, ...],
+    time_label: str,
+    *,
+    lat=None,
+    lon=None,
+    lat_label: str = "",
+    lon_label: str = "",
+    speed_kmh=None,
+    speed_label: str = "",
+    speed_column: str = "",
+    start_time: str = "",
+    notes: dict | None = None,
+) -> LogRecords:
+    """Common checks: value ranges, time order (exact duplicate records dropped), at least two records."""
+    notes = dict(notes or {})
+    n = stamps.size
+    if n == 0:
+        raise InputError(f"{path}: no records (fixes) found")
+    if lat is not None:
+        for arr, label, lim, what in ((lat, lat_label, 90.0, "latitude"), (lon, lon_label, 180.0, "longitude")):
+            bad = ~np.isfinite(arr) | (np.abs(arr) > lim)
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise InputError(f"{path}: {where[i]}, {label}: {what} {arr[i]:g} outside ±{lim:g}°")
+    if speed_kmh is not None:
+        for bad, what in ((speed_kmh < 0, "negative speed"), (speed_kmh > MAX_SPEED_KMH, "implausible speed")):
+            if bad.any():
+                i = int(np.argmax(bad))
+                limit = f" (> {MAX_SPEED_KMH:g} km/h)" if what.startswith("impl") else ""
+                raise InputError(f"{path}: {where[i]}, {speed_label}: {what} {speed_kmh[i]:g} km/h{limit}")
+    step = np.diff(stamps)
+    if (step < 0).any():
+        i = int(np.argmax(step < 0)) + 1
+        raise InputError(
+            f"{path}: {where[i]}, {time_label}: time goes backwards ({step[i - 1]:+g} s after {where[i - 1]})"
+        )
+    dup = np.concatenate([[False], step == 0])
+    if dup.any():
+        same = np.ones(n, dtype=bool)
+        for arr in (lat, lon, speed_kmh):
+            if arr is not None:
+                same[1:] &= arr[1:] == arr[:-1]
+        conflict = dup & ~same
+        if conflict.any():
+            i = int(np.argmax(conflict))
+            raise InputError(
+                f"{path}: {where[i]}, {time_label}: duplicate time stamp with a different "
+                f"{'position' if lat is not None else 'speed'} than {where[i - 1]} (cannot be repaired)"
+            )
+        keep = ~dup
+        notes["dropped_duplicate_records"] = int(dup.sum())
+        stamps, where = stamps[keep], tuple(w for w, k in zip(where, keep, strict=True) if k)
+        lat = lat[keep] if lat is not None else None
+        lon = lon[keep] if lon is not None else None
+        speed_kmh = speed_kmh[keep] if speed_kmh is not None else None
+    if stamps.size < 2:
+        raise InputError(f"{path}: needs at least two records (fixes) with distinct times, found {stamps.size}")
+    return LogRecords(
+        source=str(path),
+        time_s=stamps - stamps[0],
+        where=where,
+        lat_deg=lat,
+        lon_deg=lon,
+        speed_kmh=speed_kmh,
+        speed_column=speed_column,
+        start_time=start_time,
+        notes=notes,
+    )
+
+
