@@ -108,9 +108,9 @@ def bench_dp(quick: bool) -> dict[str, float | None]:
     """DP time on UDDS, 3 modes × 61 MG1 speeds: the paper's optimised design,
     rule-based trajectory + states + backward recursion + forward pass (best of the repeats); the two
     parts separately: the states' operating points and costs, and the recursion over time."""
+    from formulations.strategy import RuleBasedStrategy
     from formulations.transmission import PAPER_OPTIMIZED_DESIGN as d
     from solvers.dp import TransitionCosts, _recursion, dp_states, solve_dp
-    from solvers.strategy import RuleBasedStrategy
 
     vehicle = Vehicle()
     powertrain = DualMotorPowertrain(make_motor(MG1_SPEC), make_motor(MG2_SPEC), d.k, d.i1, d.i0)

@@ -56,11 +56,11 @@ from formulations.cycle import DriveCycle
 from formulations.demand import WheelDemand, wheel_demand
 from formulations.errors import InputError
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain, coupling_speed_bounds
+from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 from solvers.simulate import ForcedPolicy, SimulationResult, regen_without_gain, simulate_dual
 from solvers.split import SplitProblem, park_idle_sun, solve_split_grid
-from solvers.strategy import RuleBasedStrategy
 
 MODE_REST = -1  # pseudo-mode of the rotors at rest before and after the cycle (no shift counted)
 DEFAULT_N_SPEEDS = 61

@@ -20,7 +20,7 @@ One time step (default dt = 0.1 s; the cycle is interpolated linearly between it
    is exactly the backward model's road load of the driven trace. From rest, a force below the
    rolling (and grade) resistance leaves the car at rest; a step that does not converge raises.
 
-The powertrain controller — the rule-based mode from the actual speed (solvers.strategy, with
+The powertrain controller — the rule-based mode from the actual speed (formulations.strategy, with
 its hysteresis and fallback) and in speed coupling the optimal split of eq. (26) via solvers.split
 — only decides *how* the motors produce the wheel force the driver asked for; it feeds back into
 the dynamics only through the capacity, and the full-load envelope is the largest capacity any
@@ -40,11 +40,11 @@ import numpy as np
 from formulations.cycle import DriveCycle
 from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain, carrier_torque_nm
+from formulations.strategy import RuleBasedStrategy
 from formulations.units import ms_to_kmh
 from formulations.vehicle import Vehicle, road_load_force_n
 from solvers.performance import carrier_capacity_nm, equivalent_mass_kg, kinematic_max_speed_ms, max_tractive_force_n
 from solvers.simulate import SimulationResult, simulate_dual
-from solvers.strategy import RuleBasedStrategy
 
 DEFAULT_DT_S = 0.1
 _SCREEN_STEP_MS = 0.05  # speed step of the envelope table that screens for saturation

@@ -49,6 +49,7 @@ from formulations.demand import WheelDemand, wheel_demand
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, MotorModel, make_motor
 from formulations.planetary import DualMotorPowertrain
+from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import (
     K_BOUNDS,
     adhesion_force_n,
@@ -62,7 +63,6 @@ from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual
-from solvers.strategy import RuleBasedStrategy
 
 PAPER_OBJECTIVE_CYCLES = ("China_CITY", "Zibo_suburban", "UDDS")  # section 3.3.2 (2)
 CYCLE_STAND_INS = {"China_CITY": "Zibo_urban"}  # not public (data/configs/study.toml does the same)

@@ -34,10 +34,10 @@ from formulations.planetary import (
     single_mode_capacities_nm,
     wheel_torque_nm,
 )
+from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle
 from solvers.split import build_split_problem, coupling_torque_capacity_nm, park_idle_sun, solve_split
-from solvers.strategy import RuleBasedStrategy
 
 _CAPACITY_MARGIN = 1.0 - 1e-9  # keep a delivered torque strictly inside the sampled capacity
 # A step misses the trace when its shortfall exceeds this fraction of the cycle's largest |wheel demand|.

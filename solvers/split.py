@@ -22,8 +22,8 @@ from formulations.programs.split_problem import (  # noqa: F401 - re-exported: t
     build_split_problem,
     finish,
 )
+from formulations.strategy import SPLIT_METHODS
 
-SPLIT_METHODS = ("grid", "casadi", "cvxpy")
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 
 

@@ -19,7 +19,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from formulations.config import (
+from formulations.cycle import DriveCycle
+from formulations.errors import InputError
+from formulations.transmission import PlanetaryDesign
+from iotools.config import (
     Config,
     build_battery,
     build_design,
@@ -29,9 +32,6 @@ from formulations.config import (
     build_vehicle,
     load_config,
 )
-from formulations.cycle import DriveCycle
-from formulations.errors import InputError
-from formulations.transmission import PlanetaryDesign
 from iotools.cycles import load_cycle
 from iotools.real_road import REAL_ROAD_STAND_INS
 

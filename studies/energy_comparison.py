@@ -19,12 +19,12 @@ from formulations.battery import BatteryPack
 from formulations.cycle import DriveCycle
 from formulations.motor import MOTOR_MODELS, make_motor
 from formulations.planetary import MODE_NAMES, DualMotorPowertrain, SingleMotorPowertrain
+from formulations.strategy import RuleBasedStrategy
 from formulations.units import rad_s_to_rpm, rpm_to_rad_s
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
 from iotools.paths import paper_values
 from solvers.simulate import SimulationResult, simulate_dual, simulate_single
-from solvers.strategy import RuleBasedStrategy
 from studies.common import REAL_ROAD_CYCLES, StudyContext, StudyResult, available_cycles, pct_diff
 
 TABLE7_CYCLES = ("NEDC", "UDDS", "WLTC", "WLTC_3b")

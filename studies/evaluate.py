@@ -11,20 +11,13 @@ from __future__ import annotations
 import argparse
 import json
 
-from formulations.config import (
-    build_battery,
-    build_design,
-    build_motor,
-    build_strategy,
-    build_vehicle,
-    load_config,
-)
 from formulations.motor import MOTOR_MODELS
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
+from formulations.strategy import SPLIT_METHODS
 from formulations.transmission import PlanetaryDesign
+from iotools.config import build_battery, build_design, build_motor, build_strategy, build_vehicle, load_config
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual, simulate_single
-from solvers.split import SPLIT_METHODS
 from studies.common import add_config_flags, add_debug_flag, jsonable, run_cli
 
 

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from formulations.config import build_vehicle, load_config
 from formulations.cycle_statistics import cycle_statistics
 from formulations.errors import InputError
+from iotools.config import build_vehicle, load_config
 from iotools.cycles import load_cycle
 from studies.common import add_config_flags, add_debug_flag, run_cli
 

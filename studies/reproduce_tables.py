@@ -16,8 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from formulations.config import load_config
 from formulations.errors import InputError
+from iotools.config import load_config
 from report.build import build as build_report
 from report.compile import ReportBuildError
 from studies.common import (

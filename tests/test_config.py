@@ -2,7 +2,12 @@
 
 import pytest
 
-from formulations.config import (
+from formulations.errors import InputError
+from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
+from formulations.strategy import RuleBasedStrategy
+from formulations.transmission import PAPER_OPTIMIZED_DESIGN
+from formulations.vehicle import Vehicle
+from iotools.config import (
     SCHEMA,
     build_battery,
     build_design,
@@ -11,11 +16,6 @@ from formulations.config import (
     build_vehicle,
     load_config,
 )
-from formulations.errors import InputError
-from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
-from formulations.transmission import PAPER_OPTIMIZED_DESIGN
-from formulations.vehicle import Vehicle
-from solvers.strategy import RuleBasedStrategy
 
 
 def test_defaults_are_the_papers_setup():
@@ -72,7 +72,7 @@ def test_missing_file_and_bad_set():
 
 
 def test_missing_required_key_is_reported(monkeypatch, tmp_path):
-    import formulations.config as config
+    import iotools.config as config
 
     (tmp_path / "vehicle.toml").write_text("[vehicle]\nmass_kg = 1750\n")
     for name in config.DEFAULT_FILES[1:]:

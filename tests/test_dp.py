@@ -12,6 +12,7 @@ from formulations.demand import wheel_demand
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain
+from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
@@ -27,7 +28,6 @@ from solvers.dp import (
     transition_cost_j,
 )
 from solvers.simulate import simulate_dual
-from solvers.strategy import RuleBasedStrategy
 
 VEHICLE = Vehicle()
 MG1, MG2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)

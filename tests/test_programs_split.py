@@ -31,12 +31,12 @@ from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
 from formulations.planetary import DualMotorPowertrain, carrier_torque_nm
 from formulations.programs import split as programs
+from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import PAPER_OPTIMIZED_DESIGN
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual
 from solvers.split import build_split_problem, solve_split, solve_split_grid
-from solvers.strategy import RuleBasedStrategy
 
 V = Vehicle()
 MG1, MG2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)

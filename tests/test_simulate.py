@@ -10,11 +10,11 @@ from formulations.cycle import DriveCycle
 from formulations.demand import wheel_demand
 from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, make_motor
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain, SingleMotorPowertrain
+from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 from iotools.cycles import SHIPPED_CYCLES, load_cycle
 from solvers.simulate import simulate_dual, simulate_single
-from solvers.strategy import RuleBasedStrategy
 
 VEHICLE = Vehicle()
 DESIGNS = np.array([[2.4, 1.8, 4.1], [2.6, 1.9, 3.7], [1.6, 1.3, 4.5]])

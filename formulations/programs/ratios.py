@@ -78,6 +78,7 @@ from formulations.planetary import (
     mg2_mode,
 )
 from formulations.programs.split_problem import build_split_problem
+from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import (
     K_BOUNDS,
     PAPER_OPTIMIZED_DESIGN,
@@ -95,7 +96,6 @@ from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual
 from solvers.split import solve_split_grid
-from solvers.strategy import RuleBasedStrategy
 
 DEFAULT_CYCLES = ("NEDC", "UDDS")
 CONSTRAINT_MARGIN = 1e-7  # (19)-(21) imposed as g ≤ −margin so that IPOPT's answer passes is_feasible exactly

@@ -20,6 +20,7 @@ from typing import Any
 from formulations.battery import CELLS, BatteryPack, load_cell
 from formulations.errors import InputError
 from formulations.motor import DEFAULT_MOTOR_MODEL, MOTOR_MODELS, MotorSpec, make_motor
+from formulations.strategy import SPLIT_METHODS, RuleBasedStrategy
 from formulations.transmission import K_BOUNDS, PlanetaryDesign
 from formulations.units import W_PER_KW
 from formulations.vehicle import Vehicle
@@ -86,7 +87,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "strategy": {
         "mg1_max_speed_kmh": _pos(), "mg2_max_speed_kmh": _pos(), "hysteresis_kmh": Key(float, 0.0, 50.0),
-        "regen": Key(bool), "split": Key(str, choices=("grid", "casadi", "cvxpy")), "split_points": Key(int, 2, 10001),
+        "regen": Key(bool), "split": Key(str, choices=SPLIT_METHODS), "split_points": Key(int, 2, 10001),
     },
     "design": {"k": Key(float, *K_BOUNDS), "i1": _pos(), "i0": _pos(), "single_i0": _pos()},
     "study": {
@@ -235,8 +236,6 @@ def build_battery(cfg: Config) -> BatteryPack:
 
 
 def build_strategy(cfg: Config):
-    from solvers.strategy import RuleBasedStrategy
-
     return _built(lambda: RuleBasedStrategy(**cfg.section("strategy")), cfg, "strategy")
 
 

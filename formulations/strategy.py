@@ -16,7 +16,8 @@ import numpy as np
 
 from formulations.errors import InputError
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2
-from solvers.split import SPLIT_METHODS
+
+SPLIT_METHODS = ("grid", "casadi", "cvxpy")  # eq. (26) solvers: grid reference, CasADi/IPOPT, CVXPY/Clarabel
 
 # For each preferred mode, the order in which modes are tried (first feasible wins).
 FALLBACK_ORDER = {
