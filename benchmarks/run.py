@@ -63,6 +63,7 @@ def bench_split(quick: bool) -> dict[str, float | None]:
     from formulations.planetary import MODE_DUAL, carrier_torque_nm
     from formulations.programs import split as programs
     from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
+    from solvers import split_programs
     from solvers.split import build_split_problem, solve_split_grid
 
     vehicle = Vehicle()
@@ -82,9 +83,9 @@ def bench_split(quick: bool) -> dict[str, float | None]:
     out: dict[str, float | None] = {"split_udds_steps": float(problem.size)}
     for method in ("casadi", "cvxpy"):
         programs.clear_program_caches()
-        out[f"split_{method}_first_udds_s"] = best_of(lambda m=method: programs.solve(problem, m), 1)
-        out[f"split_{method}_udds_s"] = best_of(lambda m=method: programs.solve(problem, m), repeat)
-    out["split_cvxpy_resolve_udds_s"] = best_of(lambda: programs.solve(other, "cvxpy"), repeat)
+        out[f"split_{method}_first_udds_s"] = best_of(lambda m=method: split_programs.solve(problem, m), 1)
+        out[f"split_{method}_udds_s"] = best_of(lambda m=method: split_programs.solve(problem, m), repeat)
+    out["split_cvxpy_resolve_udds_s"] = best_of(lambda: split_programs.solve(other, "cvxpy"), repeat)
     out["split_grid_udds_s"] = best_of(lambda: solve_split_grid(problem), repeat)
     return out
 

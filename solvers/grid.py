@@ -25,8 +25,8 @@ import numpy as np
 import pandas as pd
 
 from formulations.errors import InputError
-from formulations.transmission import PlanetaryDesign, is_feasible
-from solvers.objective import CONSTRAINT_NAMES, DesignObjective, SearchBox, search_box
+from formulations.transmission import PlanetaryDesign, SearchBox, is_feasible, search_box
+from solvers.objective import CONSTRAINT_NAMES, DesignObjective
 
 DEFAULT_RESOLUTION = 0.05
 _ROUND = 10  # decimals kept on grid values (whole multiples of the resolution, free of float drift)

@@ -31,8 +31,8 @@ from pymoo.core.problem import Problem
 from pymoo.optimize import minimize
 
 from formulations.errors import InputError
-from formulations.transmission import PlanetaryDesign
-from solvers.objective import CONSTRAINT_NAMES, DesignObjective, SearchBox, search_box
+from formulations.transmission import PlanetaryDesign, SearchBox, search_box
+from solvers.objective import CONSTRAINT_NAMES, DesignObjective
 
 PAPER_POP_SIZE = 50  # section 3.3.2: "The population size is set as 50
 PAPER_N_GEN = 100  # and the number of iterations is set as 100"

@@ -23,6 +23,7 @@ from formulations.programs.split_problem import (  # noqa: F401 - re-exported: t
     finish,
 )
 from formulations.strategy import SPLIT_METHODS
+from solvers import split_programs
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 
@@ -89,13 +90,11 @@ def solve_split(problem: SplitProblem, method: str = "grid", **options) -> Split
     if method == "grid":
         return solve_split_grid(problem, **options)
     if method in ("casadi", "cvxpy"):
-        from formulations.programs import split as programs  # optional heavy imports
-
         grid_keys = {"n_points", "refine", "xtol_rad_s", "chunk"}
         grid_options = {key: value for key, value in options.items() if key in grid_keys}
         rest = {key: value for key, value in options.items() if key not in grid_keys}
         # steps the program does not solve to certified optimality are re-solved by the grid reference
-        return programs.solve(problem, method, lambda sub: solve_split_grid(sub, **grid_options), **rest)
+        return split_programs.solve(problem, method, lambda sub: solve_split_grid(sub, **grid_options), **rest)
     raise ValueError(f"unknown split method {method!r}; choose one of {', '.join(SPLIT_METHODS)}")
 
 

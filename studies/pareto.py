@@ -38,8 +38,8 @@ from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
-from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, is_feasible
-from solvers.objective import CONSTRAINT_NAMES, DesignObjective, objective_cycles, search_box
+from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, is_feasible, search_box
+from solvers.objective import CONSTRAINT_NAMES, DesignObjective, objective_cycles
 from solvers.performance import DEFAULT_COUPLING_POINTS, acceleration_times_s
 from studies.common import StudyContext, StudyResult, pso_design
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from formulations.errors import InputError
-from formulations.transmission import is_feasible
+from formulations.transmission import SearchBox, is_feasible, search_box
 from iotools.cycles import load_cycle
 from solvers.grid import design_grid, evaluate_designs, run_grid, run_refined_grid
-from solvers.objective import DesignObjective, SearchBox, search_box
+from solvers.objective import DesignObjective
 
 BOX = SearchBox(np.array([2.0, 1.6, 3.4]), np.array([3.0, 2.4, 4.4]), {})
 

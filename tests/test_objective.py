@@ -7,16 +7,10 @@ from scipy.stats import spearmanr
 from formulations.cycle import DriveCycle
 from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
-from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, constraint_values, is_feasible
+from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, constraint_values, is_feasible, search_box
 from formulations.units import J_PER_KWH
 from iotools.cycles import load_cycle
-from solvers.objective import (
-    CONSTRAINT_NAMES,
-    DesignObjective,
-    objective_cycles,
-    resolve_cycle_name,
-    search_box,
-)
+from solvers.objective import CONSTRAINT_NAMES, DesignObjective, objective_cycles, resolve_cycle_name
 from solvers.simulate import simulate_dual
 
 

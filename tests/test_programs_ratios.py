@@ -13,16 +13,16 @@ import pytest
 
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, envelope_constraint_values, evaluate_polynomial, make_motor
-from formulations.programs import ratios
 from formulations.transmission import PRIMARY_DESIGN, constraint_values, is_feasible
 from formulations.vehicle import Vehicle
+from solvers import ratios as solver_ratios
 
 V = Vehicle()
 
 
 @pytest.fixture(scope="module")
 def result():
-    return ratios.optimise_ratios(("NEDC", "UDDS"), n_starts=3, seed=0)
+    return solver_ratios.optimise_ratios(("NEDC", "UDDS"), n_starts=3, seed=0)
 
 
 def test_nlp_design_is_feasible_and_beats_the_primary_design(result):
@@ -48,7 +48,7 @@ def test_every_start_is_reported(result):
             assert result.best.nlp_kwh <= run.nlp_kwh + 1e-12
     # deterministic starts: the same seed gives the same Latin hypercube
     mg1, mg2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
-    first, again = ratios.starting_designs(V, mg1, mg2, 3, 0), ratios.starting_designs(V, mg1, mg2, 3, 0)
+    first, again = solver_ratios.starting_designs(V, mg1, mg2, 3, 0), solver_ratios.starting_designs(V, mg1, mg2, 3, 0)
     np.testing.assert_array_equal(first, again)
 
 
@@ -88,4 +88,4 @@ def test_speed_polynomial_symbolic_torque_equals_numeric():
 
 def test_map_models_are_rejected():
     with pytest.raises(InputError, match="parametric"):
-        ratios.build_ratio_program(("NEDC",), mg1=make_motor(MG1_SPEC, "map-pm25"), mg2=make_motor(MG2_SPEC))
+        solver_ratios.ratio_program(("NEDC",), mg1=make_motor(MG1_SPEC, "map-pm25"), mg2=make_motor(MG2_SPEC))

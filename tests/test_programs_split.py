@@ -35,6 +35,7 @@ from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import PAPER_OPTIMIZED_DESIGN
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
+from solvers import split_programs
 from solvers.simulate import simulate_dual
 from solvers.split import build_split_problem, solve_split, solve_split_grid
 
@@ -57,14 +58,14 @@ def assert_agrees_with_grid(problem, dt_s, method):
     grid = solve_split_grid(problem)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a fallback here would be a failure of the program
-        sol, report = programs.solve_detailed(problem, method)
+        sol, report = split_programs.solve_detailed(problem, method)
     ok = problem.feasible
     assert np.array_equal(sol.feasible, ok)
     assert np.all(np.isnan(sol.omega_mg1[~ok])) and np.all(np.isinf(sol.electrical_power_w[~ok]))
     assert report.fallback_steps.size == 0
     p_ref, p = grid.electrical_power_w[ok], sol.electrical_power_w[ok]
-    gap_grid = programs.certified_gap_w(problem, grid.omega_mg1)[ok]
-    gap_prog = programs.certified_gap_w(problem, sol.omega_mg1)[ok]
+    gap_grid = split_programs.certified_gap_w(problem, grid.omega_mg1)[ok]
+    gap_prog = split_programs.certified_gap_w(problem, sol.omega_mg1)[ok]
     tol = np.maximum(STEP_REL * np.abs(p_ref), gap_grid + gap_prog + 1e-9 * np.abs(p_ref))
     worst = np.argmax(np.abs(p - p_ref) - tol) if p.size else 0
     assert np.all(np.abs(p - p_ref) <= tol), f"{method}: step {worst}: {p[worst]} vs grid {p_ref[worst]} W"
@@ -162,21 +163,21 @@ def test_map_motor_models_are_rejected():
         with pytest.raises(InputError, match="parametric"):
             solve_split(problem, method)
     with pytest.raises(InputError):
-        programs.solve(build_split_problem(MG1, MG2, 2.4, 1.8, 300.0, 50.0), "ipopt")
+        split_programs.solve(build_split_problem(MG1, MG2, 2.4, 1.8, 300.0, 50.0), "ipopt")
 
 
 def test_unconverged_steps_warn_and_fall_back_to_grid():
     d = PAPER_OPTIMIZED_DESIGN
     problem, _ = cycle_problem(load_cycle("UDDS"), d.k, d.i1, d.i0)
     with pytest.warns(RuntimeWarning, match="not converged"):
-        sol, report = programs.solve_detailed(problem, "casadi", solve_split_grid, ipopt={"max_iter": 1})
+        sol, report = split_programs.solve_detailed(problem, "casadi", solve_split_grid, ipopt={"max_iter": 1})
     assert report.status != "Solve_Succeeded" and report.fallback_steps.size > 0
     grid = solve_split_grid(problem)
     bad = report.fallback_steps
     np.testing.assert_array_equal(sol.omega_mg1[bad], solve_split_grid(problem.take(bad)).omega_mg1)
     # without a fallback solver the unconverged steps are an error, never a silent number
-    with pytest.raises(programs.SplitNotConverged, match="not converged"):
-        programs.solve(problem, "casadi", ipopt={"max_iter": 1})
+    with pytest.raises(split_programs.SplitNotConverged, match="not converged"):
+        split_programs.solve(problem, "casadi", ipopt={"max_iter": 1})
     # through the solver wrapper the fallback is the grid reference
     with pytest.warns(RuntimeWarning, match="not converged"):
         wrapped = solve_split(problem, "casadi", ipopt={"max_iter": 1})
@@ -192,10 +193,10 @@ def test_programs_are_printable_cached_and_dpp():
     assert cvx.problem.is_dcp(dpp=True) and "eq. (26)" in str(cvx)
     d = PAPER_OPTIMIZED_DESIGN
     problem, _ = cycle_problem(load_cycle("NEDC"), d.k, d.i1, d.i0)
-    programs.solve(problem, "cvxpy")
+    split_programs.solve(problem, "cvxpy")
     cached = cvx.problem._cache.param_prog  # CVXPY's canonicalised parametric program (private attribute)
     problem2, _ = cycle_problem(load_cycle("NEDC"), 3.0, 1.5, 3.6)  # another design: a re-solve
-    programs.solve(problem2, "cvxpy")
+    split_programs.solve(problem2, "cvxpy")
     assert cached is not None and cvx.problem._cache.param_prog is cached
 
 
@@ -212,6 +213,6 @@ def test_convex_lower_bound_is_valid_and_tight():
     w = dense[np.arange(n), np.argmin(fun(dense), axis=1)]
     best = fun(w[:, None])[:, 0]
     pts = w[:, None] + np.array([-1e-3, 0.0, 1e-3, 0.1, -0.1])[None, :]
-    bound = programs.convex_lower_bound(fun, lo, hi, pts)
+    bound = split_programs.convex_lower_bound(fun, lo, hi, pts)
     assert np.all(bound <= best + 1e-12)  # a lower bound of the (grid) minimum
     assert np.all(best - bound <= 2e-3 * (1 + a))  # and tight at a near-minimiser (grid spacing 1e-4)

@@ -6,9 +6,10 @@ import pytest
 
 from formulations.cycle import DriveCycle
 from formulations.errors import InputError
+from formulations.transmission import SearchBox
 from iotools.cycles import load_cycle
 from solvers.grid import run_grid
-from solvers.objective import DesignObjective, SearchBox
+from solvers.objective import DesignObjective
 from solvers.pso import PSO_DEFAULTS, PsoFailure, run_pso
 
 # A small problem with the full problem's structure: UDDS plus two minutes of the Zibo_suburban

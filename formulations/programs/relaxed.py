@@ -47,12 +47,13 @@ from formulations.cycle import DriveCycle
 from formulations.demand import wheel_demand
 from formulations.errors import InputError
 from formulations.planetary import MODE_DUAL, MODE_NAMES, DualMotorPowertrain, coupling_speed_bounds
-from formulations.programs.split import certified_gap_w, motors_supported
+from formulations.programs.split import motors_supported
 from formulations.programs.split_problem import SplitProblem
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 from solvers.simulate import SimulationResult, simulate_dual
+from solvers.split_programs import certified_gap_w
 
 N_MODES = len(MODE_NAMES)
 

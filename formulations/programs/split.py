@@ -58,9 +58,7 @@ dispatches to.
 
 from __future__ import annotations
 
-import warnings
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 
 import casadi
@@ -70,15 +68,11 @@ import numpy as np
 from formulations.errors import InputError
 from formulations.motor import MotorModel, ParametricMotor, evaluate_polynomial
 from formulations.planetary import coupling_mg2_speed
-from formulations.programs.split_problem import SplitProblem, SplitSolution, finish
+from formulations.programs.split_problem import SplitProblem
 from formulations.units import W_PER_KW
 
 METHODS = ("casadi", "cvxpy")
 MIN_BATCH = 32
-CERT_STEP_RAD_S = 1e-4  # smallest sample offset of the optimality certificate, rad/s
-CERT_ATOL_W = 1e-3  # a step passes when its certified gap ≤ CERT_ATOL_W + CERT_RTOL·loss
-CERT_RTOL = 1e-7
-CVXPY_ACCEPTED = ("optimal",)
 CVXPY_BLOCK = 128  # steps per CVXPY program (see the module notes: DPP canonicalisation cost)
 
 
@@ -157,121 +151,6 @@ def program_data(problem: SplitProblem, size: int | None = None) -> ProgramData:
     return ProgramData(n, size, active, lo, hi, b1, b2, k, i1, wc, offset, slope, w1s, w2s)
 
 
-@dataclass
-class SolveReport:
-    """What a program solve did: solver status, the indices (into the problem) of steps that failed
-    the check and fell back to the grid, and wall times (s)."""
-
-    method: str
-    status: str
-    n_steps: int
-    fallback_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    solve_time_s: float = float("nan")  # the solver's own time (all blocks), s
-    iterations: int | None = None  # solver iterations (summed over blocks)
-    max_certified_gap_w: float = float("nan")  # largest certified gap of the accepted steps, W
-
-
-def convex_lower_bound(fun, lo: np.ndarray, hi: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Certified lower bound of ``min over [lo, hi]`` of a convex ``fun`` from samples, per row.
-
-    ``points`` (n, m) are sample abscissae inside [lo_i, hi_i] (any order, repeats allowed); the
-    end points are added. Between two neighbouring samples a convex function lies above the
-    extension of each neighbouring chord (the chords left and right of the segment); the minimum
-    over a segment of the larger of those two lines is taken exactly (at an end or where they
-    cross). ``fun`` maps an (n, m) array to losses of the same shape."""
-    t = np.sort(np.concatenate([lo[:, None], np.clip(points, lo[:, None], hi[:, None]), hi[:, None]], axis=1), axis=1)
-    f = fun(t)
-    dt = np.diff(t, axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slope = np.where(dt > 0, np.diff(f, axis=1) / dt, np.nan)  # chord slopes, (n, m+1)
-    n_seg = dt.shape[1]
-    # chord left of segment j: the last non-empty chord before j; right: the first one after j
-    idx = np.broadcast_to(np.arange(n_seg), dt.shape)
-    valid = dt > 0
-    left_idx = np.maximum.accumulate(np.where(valid, idx, -1), axis=1)  # last valid chord ≤ j
-    left_idx = np.concatenate([np.full((dt.shape[0], 1), -1), left_idx[:, :-1]], axis=1)  # strictly before j
-    right_src = np.where(valid, idx, n_seg)
-    right_idx = np.minimum.accumulate(right_src[:, ::-1], axis=1)[:, ::-1]
-    right_idx = np.concatenate([right_idx[:, 1:], np.full((dt.shape[0], 1), n_seg)], axis=1)  # strictly after j
-    rows = np.arange(dt.shape[0])[:, None]
-
-    def line(chord, at):  # the chord's line (through its right end) evaluated at ``at``
-        c = np.clip(chord, 0, n_seg - 1)
-        return f[rows, c + 1] + slope[rows, c] * (at - t[rows, c + 1])
-
-    a, b = t[:, :-1], t[:, 1:]
-    has_l, has_r = left_idx >= 0, right_idx < n_seg
-    with np.errstate(invalid="ignore"):
-        la, lb = line(left_idx, a), line(left_idx, b)
-        ra, rb = line(right_idx, a), line(right_idx, b)
-        la, lb = np.where(has_l, la, -np.inf), np.where(has_l, lb, -np.inf)
-        ra, rb = np.where(has_r, ra, -np.inf), np.where(has_r, rb, -np.inf)
-        ends = np.minimum(np.maximum(la, ra), np.maximum(lb, rb))
-        # crossing of the two lines inside the segment (the max of two lines is smallest there)
-        sl, sr = slope[rows, np.clip(left_idx, 0, n_seg - 1)], slope[rows, np.clip(right_idx, 0, n_seg - 1)]
-        y = a + (ra - la) / (sl - sr)
-        inside = has_l & has_r & (sl != sr) & (y > a) & (y < b)
-        cross = np.where(inside, line(left_idx, np.where(inside, y, a)), np.inf)
-    seg_min = np.where(valid, np.minimum(ends, cross), np.inf)
-    bound = np.min(seg_min, axis=1)
-    return np.where(np.any(valid, axis=1), bound, f[:, 0])  # a point interval: its value
-
-
-def certified_gap_w(problem: SplitProblem, omega_mg1: np.ndarray) -> np.ndarray:
-    """Certified bound on ``loss(ω) − min loss`` per step, W (0 on infeasible steps, inf on NaN or
-    out-of-interval speeds): the loss is convex in ω_MG1 on [lo, hi] (parametric models), so
-    :func:`convex_lower_bound` with samples at ``ω ± 10⁻⁴·4^j`` rad/s (j = 0..9) bounds the minimum."""
-    ok = problem.feasible
-    lo, hi = np.where(ok, problem.lo, 0.0), np.where(ok, problem.hi, 0.0)
-    w = np.where(ok, omega_mg1, 0.0)
-    slack = 1e-9 * np.maximum(1.0, np.abs(lo) + np.abs(hi))
-    good = np.isfinite(w) & (w >= lo - slack) & (w <= hi + slack)
-    w = np.clip(np.where(good, w, lo), lo, hi)
-    offsets = CERT_STEP_RAD_S * 4.0 ** np.arange(10)
-    points = w[:, None] + np.concatenate([-offsets, [0.0], offsets])[None, :]
-    gap = problem.loss_w(w) - convex_lower_bound(problem.loss_w, lo, hi, points)
-    return np.where(~ok, 0.0, np.where(good, np.maximum(gap, 0.0), np.inf))
-
-
-def certify(problem: SplitProblem, omega_mg1: np.ndarray, atol_w: float = CERT_ATOL_W,
-            rtol: float = CERT_RTOL) -> tuple[np.ndarray, np.ndarray]:
-    """``(passed, gap_w)`` per step: the certified gap and whether it is ≤ ``atol_w + rtol·loss``."""
-    gap = certified_gap_w(problem, omega_mg1)
-    ok = problem.feasible
-    lo, hi = np.where(ok, problem.lo, 0.0), np.where(ok, problem.hi, 0.0)
-    w = np.clip(np.nan_to_num(np.where(ok, omega_mg1, 0.0)), lo, hi)
-    return gap <= atol_w + rtol * np.abs(problem.loss_w(w)), gap
-
-
-Fallback = Callable[[SplitProblem], SplitSolution]
-
-
-class SplitNotConverged(RuntimeError):
-    """Steps the program did not solve to certified optimality, and no fallback was given."""
-
-
-def _checked(problem: SplitProblem, omega_mg1: np.ndarray, report: SolveReport,
-             fallback: Fallback | None) -> SplitSolution:
-    """Certify the program's answer per step; failing steps are named and, with a ``fallback``
-    solver (``solvers.split`` passes the grid reference), re-solved by it with a warning — else an
-    error. An unconverged number is never returned."""
-    ok = problem.feasible
-    w = np.clip(np.where(ok, omega_mg1, np.nan), problem.lo, problem.hi)
-    passed, gap = certify(problem, w)
-    bad = np.flatnonzero(~passed)
-    report.fallback_steps = bad
-    report.max_certified_gap_w = float(np.max(gap[passed], initial=0.0))
-    if bad.size:
-        shown = ", ".join(str(i) for i in bad[:20]) + (" ..." if bad.size > 20 else "")
-        what = (f"split ({report.method}): solver status {report.status!r}; {bad.size} of {problem.size} steps "
-                f"not converged (indices {shown})")
-        if fallback is None:
-            raise SplitNotConverged(what)
-        warnings.warn(f"{what} — using the fallback solver for them", RuntimeWarning, stacklevel=4)
-        w[bad] = fallback(problem.take(bad)).omega_mg1
-    return finish(problem, w, report.method)
-
-
 # --------------------------------------------------------------------------- CasADi / IPOPT
 IPOPT_DEFAULTS = {"tol": 1e-10, "acceptable_tol": 1e-8, "max_iter": 200, "print_level": 0, "sb": "yes",
                   "mu_strategy": "adaptive"}
@@ -335,27 +214,6 @@ def build_casadi_program(size: int, **ipopt_options) -> CasadiSplitProgram:
         raise InputError(f"split program: batch size must be ≥ 1, got {size}")
     options = {**IPOPT_DEFAULTS, **ipopt_options}
     return _casadi_program_cached(int(size), tuple(sorted(options.items())))
-
-
-def solve_casadi(program: CasadiSplitProgram, problem: SplitProblem,
-                 fallback: Fallback | None = None) -> tuple[SplitSolution, SolveReport]:
-    """Solve ``problem`` with a built NLP; returns the checked solution and a :class:`SolveReport`."""
-    d = program_data(problem)
-    if d.size != program.size:
-        raise InputError(f"split program built for {program.size} steps, problem padded to {d.size}")
-    x0_1 = np.clip(0.5 * (d.lo + d.hi), d.lo, d.hi)
-    x0_2 = d.x2_offset + d.x2_slope * x0_1
-    x0 = np.concatenate([x0_1, np.abs(x0_1) + 0.1, np.abs(x0_2) + 0.1])
-    inf = np.full(d.size, np.inf)
-    lbx = np.concatenate([d.lo, np.zeros(2 * d.size)])
-    ubx = np.concatenate([d.hi, inf, inf])
-    out = program.solver(x0=x0, p=program.parameter_vector(d), lbx=lbx, ubx=ubx, lbg=0.0, ubg=np.inf)
-    stats = program.solver.stats()
-    report = SolveReport("casadi", str(stats.get("return_status")), problem.size,
-                         solve_time_s=float(stats.get("t_wall_total", np.nan)), iterations=stats.get("iter_count"))
-    # whatever the status, each step is certified on its own (an unconverged step fails and falls back)
-    x1 = np.asarray(out["x"]).ravel()[: d.n] * d.scale1_rad_s
-    return _checked(problem, x1, report, fallback), report
 
 
 # --------------------------------------------------------------------------- CVXPY / Clarabel
@@ -424,66 +282,6 @@ def build_cvxpy_program(size: int = CVXPY_BLOCK) -> CvxpySplitProgram:
     if size < 1:
         raise InputError(f"split program: batch size must be ≥ 1, got {size}")
     return _cvxpy_program_cached(int(size))
-
-
-def solve_cvxpy(program: CvxpySplitProgram, problem: SplitProblem, solver: str = cp.CLARABEL,
-                solver_options: dict | None = None,
-                fallback: Fallback | None = None) -> tuple[SplitSolution, SolveReport]:
-    """Solve ``problem`` with a built convex program (Clarabel by default): the steps go through the
-    program ``program.size`` at a time (the last block padded), each block a DPP re-solve."""
-    size = program.size
-    x1 = np.full(problem.size, np.nan)
-    statuses, solve_time, iterations = [], 0.0, 0
-    for start in range(0, problem.size, size):
-        block = slice(start, min(start + size, problem.size))
-        d = program_data(problem.take(block), size)
-        program.set_parameters(d)
-        try:
-            program.problem.solve(solver=solver, **(solver_options or {}))
-            status = str(program.problem.status)
-        except cp.error.SolverError as exc:
-            status = f"solver error: {exc}"
-        statuses.append(status)
-        stats = program.problem.solver_stats
-        if stats is not None:
-            solve_time += float(stats.solve_time or 0.0)
-            iterations += int(stats.num_iters or 0)
-        value = program.x1.value
-        if status in CVXPY_ACCEPTED and value is not None:  # otherwise nothing is trusted: NaN -> fallback
-            x1[block] = np.asarray(value, dtype=float)[: d.n] * d.scale1_rad_s
-    status = statuses[0] if len(set(statuses)) == 1 else "; ".join(sorted(set(statuses)))
-    report = SolveReport("cvxpy", status, problem.size, solve_time_s=solve_time, iterations=iterations)
-    return _checked(problem, x1, report, fallback), report
-
-
-# --------------------------------------------------------------------------- entry point
-def solve_detailed(problem: SplitProblem, method: str, fallback: Fallback | None = None,
-                   **options) -> tuple[SplitSolution, SolveReport]:
-    """:func:`solve` plus its :class:`SolveReport`. ``options``: for ``casadi`` IPOPT options
-    (``ipopt={...}``), for ``cvxpy`` ``solver`` / ``solver_options`` / ``block`` (steps per program).
-    ``fallback`` re-solves steps that fail certification (see :func:`_checked`)."""
-    check_parametric(problem)
-    if method not in METHODS:
-        raise InputError(f"split program: method must be one of {', '.join(METHODS)}, got {method!r}")
-    if problem.size == 0:
-        return finish(problem, np.zeros(0), method), SolveReport(method, "empty", 0)
-    rest = dict(options)
-    if method == "casadi":
-        program = build_casadi_program(padded_size(problem.size), **rest.pop("ipopt", {}))
-        if rest:
-            raise InputError(f"split (casadi): unknown options {', '.join(rest)}")
-        return solve_casadi(program, problem, fallback)
-    program = build_cvxpy_program(int(rest.pop("block", CVXPY_BLOCK)))
-    unknown = set(rest) - {"solver", "solver_options"}
-    if unknown:
-        raise InputError(f"split (cvxpy): unknown options {', '.join(sorted(unknown))}")
-    return solve_cvxpy(program, problem, **rest, fallback=fallback)
-
-
-def solve(problem: SplitProblem, method: str, fallback: Fallback | None = None, **options) -> SplitSolution:
-    """Eq. (26) for every step of ``problem`` with ``casadi`` (IPOPT) or ``cvxpy`` (Clarabel), checked
-    per step (failures go to ``fallback`` with a warning, or raise :class:`SplitNotConverged`)."""
-    return solve_detailed(problem, method, fallback, **options)[0]
 
 
 def clear_program_caches() -> None:
