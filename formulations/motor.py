@@ -1,47 +1,56 @@
-"""Traction motors: the rated/peak specification, torque envelopes and loss models.
+"""Traction motors: the rated/peak specification, torque envelopes and loss models, built from numbers
+and arrays only (the files behind them are read by :mod:`iotools.components` and
+:mod:`iotools.motor_map`).
 
 A motor is a loss model: ``P_elec = T·ω + P_loss(ω, T)`` with ``P_loss ≥ 0`` in both quadrants
 (DESIGN §2). The paper's efficiency maps (Fig. 3, eq. 23) are pictures, so two families stand in:
 
-* ``param-<donor>`` (default ``param-pm100``): the parametric loss
+* :class:`ParametricMotor` (``param-<donor>``, default ``param-pm100``): the parametric loss
   ``P_loss = C + k_c·T² + k_i·|ω| + k_e·ω² + k_w·|ω|³ + k_1·|T| + k_cw·T²·|ω|`` with coefficients
-  normalised from a real donor map (``data/components/fitted_loss_coefficients.csv``, model M3
-  fitted to all envelope points) and rescaled to each motor's peak power, peak torque and corner
-  speed. At a fixed torque it is a cubic in |ω| with non-negative coefficients (convex in ω),
-  which makes eq. (26) a convex program. The default donor is the UQM PowerPhase 100: its peak
-  efficiency sits near its corner speed, which matches the paper's premise that efficiency is
-  highest around the rated point (rated-point efficiency 0.91 for MG1, MG2 and the baseline).
-* ``map-<donor>``: the donor's measured efficiency map itself, scaled by ADVISOR's rule
-  (η'(ω, T) = η(ω/s_ω, T/s_T)) and interpolated bilinearly in loss, clamped at the grid edges.
+  normalised from a real donor map (model M3 fitted to all envelope points, see
+  :func:`fit_normalised_coefficients`) and rescaled to each motor's peak power, peak torque and corner
+  speed (:func:`scaled_coefficients`). At a fixed torque it is a cubic in |ω| with non-negative
+  coefficients (convex in ω), which makes eq. (26) a convex program. The default donor is the UQM
+  PowerPhase 100: its peak efficiency sits near its corner speed, which matches the paper's premise
+  that efficiency is highest around the rated point (rated-point efficiency 0.91 for MG1, MG2 and the
+  baseline).
+* :class:`MapMotor` (``map-<donor>``, or a user's own map file): a loss table on a rectilinear
+  (speed, |torque|) grid (:class:`LossGrid`), interpolated bilinearly in loss, either as given
+  (``scaling="none"``) or scaled by ADVISOR's rule (``scaling="linear"``: speed axis × the
+  corner-speed ratio, torque axis × the peak-torque ratio, loss × both, i.e. η'(ω, T) = η(ω/s_ω, T/s_T)).
+  A grid says what it does outside its data (``LossGrid.outside``): ``"error"`` (own maps: NaN cells,
+  an operating point inside the motor's envelope but outside the data is an :class:`InputError`, never
+  an extrapolation; the whole envelope is checked when the model is built) or ``"hold"`` (shipped
+  donors: edge values held, as ADVISOR does).
 
-The polynomial in |ω| is written once (:func:`speed_polynomial` and :func:`evaluate_polynomial`)
-and used as is by numpy, CasADi and CVXPY; callers pass ``|ω|`` in their own algebra.
+:attr:`MotorModel.convex` is the one definition of "convex in speed": the loss at fixed torque is a
+polynomial in |ω| with non-negative coefficients (``MotorModel.coefficients``), which the CasADi/CVXPY
+programs, the golden-section split refinement and the relaxation certificate rely on. The polynomial
+in |ω| is written once (:func:`speed_polynomial` and :func:`evaluate_polynomial`) and used as is by
+numpy, CasADi and CVXPY; callers pass ``|ω|`` in their own algebra.
+
+``loss_scale`` (≥ 0) multiplies a model's loss: a parametric model scales its coefficients (so it stays
+convex), a map model its table; the ideal motor has none to scale.
 
 A motor whose torque command is exactly zero is switched off (inverter off): it draws no power
 and its drag is neglected. The envelope of both quadrants is ``min(T_peak, P_peak/|ω|)`` up to
-the maximum speed (the same for regeneration, as the paper gives no regeneration curve).
+the maximum speed (the same for regeneration, as the paper gives no regeneration curve), unless a
+:class:`TorqueEnvelope` (an envelope file) overrides the torque limits; the spec's peak power still caps.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cache
 
 import numpy as np
-import pandas as pd
+from scipy.optimize import least_squares, nnls
 
 from formulations.errors import InputError
 from formulations.units import rad_s_to_rpm, rpm_to_rad_s
-from iotools.paths import COMPONENTS_DIR
 
-DEFAULT_MOTOR_MODEL = "param-pm100"
-DONORS = {"pm25": "MC_PM25", "pm49": "MC_PM49", "pm100": "MC_PM100_UQM"}
-_DONOR_FILES = {
-    "pm25": ("advisor_mc_pm25_eff_grid.csv", "advisor_mc_pm25_max_torque_peak.csv", None),
-    "pm49": ("advisor_mc_pm49_eff_grid.csv", "advisor_mc_pm49_max_torque.csv", "advisor_mc_pm49_regen_eff_grid.csv"),
-    "pm100": ("advisor_mc_pm100_uqm_eff_grid.csv", "advisor_mc_pm100_uqm_max_torque_peak.csv", None),
-}
+MAP_SCALINGS = ("none", "linear")
+MAP_OUTSIDE = ("error", "hold")
 
 
 @dataclass(frozen=True)
@@ -123,6 +132,45 @@ def envelope_constraint_values(spec: MotorSpec, omega_rad_s, torque_nm):
     )
 
 
+@dataclass(frozen=True)
+class TorqueEnvelope:
+    """A measured torque envelope (an envelope file) that overrides the spec's torque limits.
+
+    ``speed_rad_s`` increasing from 0, ``max_torque_nm`` ≥ 0 (magnitude, both quadrants). The motor's
+    limit is ``min(interp(ω), P_peak/|ω|)`` (the spec's peak power still caps), 0 beyond the last
+    speed of the table or the spec's maximum speed, whichever is lower: never extrapolated.
+    """
+
+    speed_rad_s: np.ndarray
+    max_torque_nm: np.ndarray
+    source: str = ""
+
+    def torque_nm(self, spec: MotorSpec, omega_rad_s):
+        """The envelope magnitude at ``omega_rad_s`` for a motor ``spec``, N·m."""
+        w = np.abs(np.asarray(omega_rad_s, dtype=float))
+        with np.errstate(divide="ignore"):
+            env = np.minimum(np.interp(w, self.speed_rad_s, self.max_torque_nm), spec.peak_power_w / w)
+        top = min(float(self.speed_rad_s[-1]), spec.max_speed_rad_s)
+        return np.where(w <= top * (1 + 1e-12), env, 0.0)
+
+    def check(self, spec: MotorSpec, model_name: str) -> None:
+        """Raise :class:`InputError` unless the envelope fits the spec the design constraints use
+        (peak torque ≤ the spec's ``max_torque_nm``; defined up to the spec's ``max_speed_rpm``)."""
+        peak = float(np.max(self.max_torque_nm))
+        if peak > spec.max_torque_nm * (1 + 1e-9):
+            raise InputError(
+                f"motor {spec.name} ({model_name}): the envelope {self.source} reaches {peak:g} N·m, above the "
+                f"motor's max_torque_nm {spec.max_torque_nm:g} (which eqs (19)-(21) and the split limits use): "
+                f"raise max_torque_nm to {peak:g} or lower the envelope"
+            )
+        last_rpm = rad_s_to_rpm(float(self.speed_rad_s[-1]))
+        if last_rpm < spec.max_speed_rpm * (1 - 1e-9):
+            raise InputError(
+                f"motor {spec.name} ({model_name}): the envelope {self.source} ends at {last_rpm:.0f} rpm, below the "
+                f"motor's max_speed_rpm {spec.max_speed_rpm:g}: extend it (it is never extrapolated) or lower max_speed_rpm"
+            )
+
+
 # --------------------------------------------------------------------------- parametric model
 @dataclass(frozen=True)
 class LossCoefficients:
@@ -139,6 +187,16 @@ class LossCoefficients:
     def __post_init__(self) -> None:
         if min(self.__dict__.values()) < 0:
             raise InputError(f"loss coefficients must be ≥ 0 (convexity), got {self}")
+
+    def scaled(self, factor: float) -> LossCoefficients:
+        """Every coefficient × ``factor`` (≥ 0): the loss × factor, still convex in speed."""
+        return LossCoefficients(*(value * factor for value in self.__dict__.values()))
+
+
+ZERO_LOSS = LossCoefficients(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+# Normalised coefficient names, in the order of LossCoefficients; the M1 (Larminie–Lowry) model uses four.
+LOSS_TERMS = ("C", "kc", "ki", "ke", "kw", "k1", "kcw")
+M1_TERMS = ("C", "kc", "ki", "kw")
 
 
 def speed_polynomial(c: LossCoefficients, torque_nm, torque_abs=None):
@@ -170,20 +228,11 @@ def evaluate_polynomial(speed_abs, a0, a1, a2, a3):
     return a0 + a1 * speed_abs + a2 * speed_abs**2 + a3 * speed_abs**3
 
 
-@cache
-def fitted_normalised_coefficients(donor: str, model: str = "M3", fit_points: str = "all") -> dict[str, float]:
-    """Normalised loss coefficients of a donor map (fitted_loss_coefficients.csv)."""
-    if donor not in DONORS:
-        raise InputError(f"unknown motor loss donor {donor!r}; known: {', '.join(DONORS)}")
-    table = pd.read_csv(COMPONENTS_DIR / "fitted_loss_coefficients.csv")
-    row = table[(table.donor_map == DONORS[donor]) & (table.model == model) & (table.fit_points == fit_points)]
-    if len(row) != 1:
-        raise InputError(f"no fitted loss coefficients for donor {donor!r}, model {model!r}, points {fit_points!r}")
-    r = row.iloc[0]
-    return {
-        "C": r.C_norm, "kc": r.kc_T2_norm, "ki": r.ki_w_norm, "ke": r.ke_w2_norm,
-        "kw": r.kw_w3_norm, "k1": r.k1_absT_norm, "kcw": r.kcw_T2w_norm,
-    }
+def _normalisers(peak_power_w: float, peak_torque_nm: float) -> dict[str, float]:
+    """SI coefficient per unit normalised coefficient: P_pk, T_pk and ω_b = P_pk/T_pk (README rule)."""
+    p, t = peak_power_w, peak_torque_nm
+    wb = p / t
+    return {"C": p, "kc": p / t**2, "ki": p / wb, "ke": p / wb**2, "kw": p / wb**3, "k1": p / t, "kcw": p / (t**2 * wb)}
 
 
 def scaled_coefficients(spec: MotorSpec, normalised: dict[str, float]) -> LossCoefficients:
@@ -202,15 +251,116 @@ def scaled_coefficients(spec: MotorSpec, normalised: dict[str, float]) -> LossCo
     )
 
 
+def loss_basis(speed_abs, torque_nm, peak_power_w: float, peak_torque_nm: float, terms=LOSS_TERMS) -> np.ndarray:
+    """The loss model's terms at the points, each times its normaliser (n_points, n_terms), W: the loss
+    is ``basis @ c_norm`` for normalised coefficients ``c_norm`` of ``terms``."""
+    w = np.asarray(speed_abs, dtype=float)
+    t = np.asarray(torque_nm, dtype=float)
+    columns = {"C": np.ones_like(w), "kc": t * t, "ki": w, "ke": w * w, "kw": w**3, "k1": np.abs(t), "kcw": t * t * w}
+    scale = _normalisers(peak_power_w, peak_torque_nm)
+    return np.stack([columns[k] * scale[k] for k in terms], axis=1)
+
+
+@dataclass(frozen=True)
+class LossFit:
+    """A fitted normalised loss model: coefficients (every name of :data:`LOSS_TERMS`; 0 for the terms
+    the model leaves out) and the efficiency errors in percentage points."""
+
+    normalised: dict[str, float]
+    rms_eff_err_pp: float
+    max_eff_err_pp: float
+    n_points: int
+
+
+def fit_normalised_coefficients(speed_rad_s, torque_nm, efficiency, peak_power_w: float, peak_torque_nm: float,
+                                terms=LOSS_TERMS) -> LossFit:
+    """Fit the parametric loss to motoring map points, as ``fitted_loss_coefficients.csv`` was made.
+
+    Bounded least squares on **efficiency** ``η = P/(P + basis·c)`` with every coefficient ≥ 0 (the
+    convexity of eq. 26), started from non-negative least squares (NNLS) on the loss
+    ``P·(1/η − 1)``; coefficients normalised by the donor's peak power, peak torque and corner speed
+    (:func:`loss_basis`). Deterministic: the same points give the same coefficients.
+
+    Parameters
+    ----------
+    speed_rad_s, torque_nm, efficiency : array_like
+        Map points with speed > 0 and torque > 0 (motoring), rad/s, N·m and fraction.
+    peak_power_w, peak_torque_nm : float
+        The donor's peak power (W) and peak torque (N·m) that normalise the coefficients.
+    terms : sequence of str
+        The model's terms: :data:`LOSS_TERMS` (M3) or :data:`M1_TERMS`.
+
+    Returns
+    -------
+    LossFit
+        Normalised coefficients and the efficiency errors over the points (percentage points).
+    """
+    w = np.asarray(speed_rad_s, dtype=float)
+    t = np.asarray(torque_nm, dtype=float)
+    eta = np.asarray(efficiency, dtype=float)
+    if w.size < len(terms) or np.any(w <= 0) or np.any(t <= 0) or np.any((eta <= 0) | (eta > 1)):
+        raise InputError(f"loss fit: needs ≥ {len(terms)} motoring points with speed, torque > 0 and 0 < η ≤ 1")
+    power = w * t
+    basis = loss_basis(w, t, peak_power_w, peak_torque_nm, terms)
+    start, _ = nnls(basis, power * (1.0 / eta - 1.0))
+
+    def residual(c):
+        return power / (power + basis @ c) - eta
+
+    fit = least_squares(residual, start, bounds=(0.0, np.inf), method="trf", x_scale="jac",
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=100_000)
+    err = residual(fit.x)
+    normalised = dict.fromkeys(LOSS_TERMS, 0.0)
+    normalised.update({k: float(v) for k, v in zip(terms, fit.x, strict=True)})
+    return LossFit(normalised, float(np.sqrt(np.mean(err**2)) * 100.0), float(np.max(np.abs(err)) * 100.0), int(w.size))
+
+
+# --------------------------------------------------------------------------- models
+def _checked_loss_scale(loss_scale, name: str) -> float:
+    if not (isinstance(loss_scale, (int, float)) and math.isfinite(loss_scale) and loss_scale >= 0):
+        raise InputError(f"motor model {name}: loss_scale must be a number ≥ 0, got {loss_scale!r}")
+    return float(loss_scale)
+
+
 class MotorModel:
-    """Common interface: envelope, loss and electrical power of one motor."""
+    """Common interface: envelope, loss and electrical power of one motor.
+
+    Attributes every model has: ``spec``, ``model_name``, ``loss_scale``, ``coefficients`` (the
+    polynomial loss of a convex model, else None), ``envelope`` (an override of the spec's torque
+    limits, else None) and what the loss data include: ``includes_inverter``, ``includes_gear_loss``
+    (True for a drive unit whose map contains its reduction gear: with the vehicle's transmission
+    efficiency on top, gearing is counted twice), ``mirrored_regen`` (regeneration uses the motoring
+    loss: loss(ω, −T) = loss(ω, T)).
+    """
 
     spec: MotorSpec
     model_name: str
-    convex: bool = False
+    loss_scale: float = 1.0
+    coefficients: LossCoefficients | None = None
+    envelope: TorqueEnvelope | None = None
+    includes_inverter: bool = True
+    includes_gear_loss: bool = False
+    mirrored_regen: bool = False
+
+    @property
+    def convex(self) -> bool:
+        """True when the loss at fixed torque is a polynomial in |ω| with non-negative coefficients
+        (:attr:`coefficients`, :meth:`speed_polynomial`): convex in speed. The one test used by the
+        CasADi/CVXPY split and ratio programs, the grid split's refinement and the relaxation's
+        certificate."""
+        return self.coefficients is not None
+
+    def speed_polynomial(self, torque_nm, torque_abs=None):
+        """(a0, a1, a2, a3) of the loss in |ω| at fixed torque (:func:`speed_polynomial`); convex models only."""
+        if self.coefficients is None:
+            raise InputError(f"motor model {self.model_name!r} has no polynomial loss (not convex in speed)")
+        return speed_polynomial(self.coefficients, torque_nm, torque_abs)
 
     def max_torque_nm(self, omega_rad_s):
-        return max_torque_nm(self.spec, omega_rad_s)
+        """Torque envelope magnitude at ``omega_rad_s``, N·m (both quadrants; 0 beyond the maximum speed)."""
+        if self.envelope is None:
+            return max_torque_nm(self.spec, omega_rad_s)
+        return self.envelope.torque_nm(self.spec, omega_rad_s)
 
     def loss_w(self, omega_rad_s, torque_nm):
         """Loss ≥ 0, W; zero where the torque command is zero (motor off)."""
@@ -234,118 +384,242 @@ class MotorModel:
 
 
 class ParametricMotor(MotorModel):
-    """Parametric loss model (convex in speed at fixed torque)."""
+    """Parametric loss model (convex in speed at fixed torque).
 
-    convex = True
+    Parameters
+    ----------
+    spec : MotorSpec
+        The motor the coefficients are rescaled to.
+    normalised : dict
+        Normalised coefficients by the names of :data:`LOSS_TERMS` (a donor's fitted row).
+    name : str
+        The model name (e.g. ``param-pm100``).
+    loss_scale : float
+        Multiplies every coefficient (≥ 0; 1 = the donor's loss level).
+    includes_inverter, includes_gear_loss : bool
+        What the donor's loss data include (carried over from the map the coefficients were fitted to).
+    """
 
-    def __init__(self, spec: MotorSpec, donor: str = "pm100") -> None:
+    def __init__(self, spec: MotorSpec, normalised: dict[str, float], name: str, loss_scale: float = 1.0,
+                 includes_inverter: bool = True, includes_gear_loss: bool = False) -> None:
         self.spec = spec
-        self.donor = donor
-        self.model_name = f"param-{donor}"
-        self.coefficients = scaled_coefficients(spec, fitted_normalised_coefficients(donor))
-
-    def speed_polynomial(self, torque_nm, torque_abs=None):
-        return speed_polynomial(self.coefficients, torque_nm, torque_abs)
+        self.model_name = name
+        self.normalised = dict(normalised)
+        self.loss_scale = _checked_loss_scale(loss_scale, name)
+        coefficients = scaled_coefficients(spec, self.normalised)
+        self.coefficients = coefficients if self.loss_scale == 1.0 else coefficients.scaled(self.loss_scale)
+        self.includes_inverter = includes_inverter
+        self.includes_gear_loss = includes_gear_loss
 
     def _loss_w(self, speed_abs, torque_nm):
         return evaluate_polynomial(speed_abs, *self.speed_polynomial(torque_nm))
 
 
 class IdealMotor(MotorModel):
-    """A lossless motor (efficiency 1) with the spec's envelope: for cross-checks of the books."""
+    """A lossless motor (efficiency 1) with the spec's envelope: for cross-checks of the books. Its loss
+    is the zero polynomial, so it counts as convex."""
 
-    convex = True
+    coefficients = ZERO_LOSS
 
-    def __init__(self, spec: MotorSpec) -> None:
+    def __init__(self, spec: MotorSpec, loss_scale: float = 1.0) -> None:
         self.spec = spec
         self.model_name = "ideal"
+        self.loss_scale = _checked_loss_scale(loss_scale, "ideal")
 
     def _loss_w(self, speed_abs, torque_nm):
         return np.zeros(np.broadcast(speed_abs, torque_nm).shape)
 
 
-class MapMotor(MotorModel):
-    """A donor's efficiency map scaled to ``spec`` (ADVISOR's linear speed/torque scaling)."""
-
-    def __init__(self, spec: MotorSpec, donor: str = "pm25") -> None:
-        self.spec = spec
-        self.donor = donor
-        self.model_name = f"map-{donor}"
-        grid = donor_loss_grid(donor)
-        self._speed_scale = spec.corner_speed_rad_s / grid.corner_speed_rad_s
-        self._torque_scale = spec.max_torque_nm / grid.peak_torque_nm
-        self._grid = grid
-
-    def _loss_w(self, speed_abs, torque_nm):
-        g = self._grid
-        w = speed_abs / self._speed_scale
-        t = torque_nm / self._torque_scale
-        motoring = bilinear(g.speed_rad_s, g.torque_nm, g.loss_motoring_w, w, np.abs(t))
-        if g.loss_regen_w is not None:
-            regen = bilinear(g.speed_rad_s, g.torque_nm_regen, g.loss_regen_w, w, np.abs(t))
-            motoring = np.where(t < 0, regen, motoring)
-        return motoring * self._speed_scale * self._torque_scale
-
-
+# --------------------------------------------------------------------------- map model
 @dataclass(frozen=True)
-class DonorLossGrid:
-    """A donor map as loss on a rectilinear (speed, |torque|) grid, W."""
+class LossGrid:
+    """A motor's loss on a rectilinear (speed, |torque|) grid, W, per quadrant.
+
+    ``loss_motoring_w`` is (n_speed, n_torque) over ``speed_rad_s`` × ``torque_nm`` (|T| ≥ 0, increasing);
+    the regeneration quadrant has its own table (``loss_regen_w`` over ``speed_rad_s_regen`` (None: the
+    motoring speeds) × ``torque_nm_regen``, |T|), or None: regeneration then mirrors the motoring loss.
+    ``peak_torque_nm`` and ``corner_speed_rad_s`` are the map's own (linear scaling divides by them).
+
+    ``outside`` is what the model does where the table has no data: ``"hold"`` (every cell finite; edge
+    values are held beyond the grid) or ``"error"`` (cells outside the data's hull are NaN; an operating
+    point there inside the motor's envelope is an :class:`InputError`; ``filled_*`` hold finite
+    stand-ins used only at points outside the motor's envelope, which callers evaluate and discard).
+    ``quadrant_by_power``: the quadrant is the sign of T·ω (own maps; reverse rotation is the mirror
+    image); False keeps the legacy rule of the ADVISOR donors (the sign of T).
+    """
 
     speed_rad_s: np.ndarray
     torque_nm: np.ndarray
-    loss_motoring_w: np.ndarray  # (n_speed, n_torque)
+    loss_motoring_w: np.ndarray
     torque_nm_regen: np.ndarray | None
     loss_regen_w: np.ndarray | None
     peak_torque_nm: float
     corner_speed_rad_s: float
+    speed_rad_s_regen: np.ndarray | None = None
+    outside: str = "hold"
+    filled_motoring_w: np.ndarray | None = None
+    filled_regen_w: np.ndarray | None = None
+    quadrant_by_power: bool = False
+    source: str = ""
+    includes_inverter: bool = True
+    includes_gear_loss: bool = False
+
+    def __post_init__(self) -> None:
+        if self.outside not in MAP_OUTSIDE:
+            raise InputError(f"loss grid {self.source}: outside must be one of {', '.join(MAP_OUTSIDE)}")
+        if self.outside == "error" and self.filled_motoring_w is None:
+            raise InputError(f"loss grid {self.source}: outside='error' needs the filled stand-in tables")
+
+    @property
+    def regen_speed_rad_s(self) -> np.ndarray:
+        return self.speed_rad_s if self.speed_rad_s_regen is None else self.speed_rad_s_regen
 
 
-@cache
-def donor_loss_grid(donor: str) -> DonorLossGrid:
-    """Read a donor's efficiency grid and envelope; points above the envelope (filler in the
-    source) take the efficiency of the highest valid torque at the same speed."""
-    if donor not in _DONOR_FILES:
-        raise InputError(f"unknown motor map donor {donor!r}; known: {', '.join(sorted(_DONOR_FILES))}")
-    eff_file, env_file, regen_file = _DONOR_FILES[donor]
-    env = pd.read_csv(COMPONENTS_DIR / env_file)
-    env_speed = rpm_to_rad_s(env.speed_rpm.to_numpy(float))
-    env_torque = env.max_torque_nm.to_numpy(float)
-    peak_torque = float(env_torque.max())
-    peak_power = float(np.max(env_speed * env_torque))
+class MapMotor(MotorModel):
+    """A loss table (:class:`LossGrid`) interpolated bilinearly, as given or scaled to ``spec``.
 
-    def grid(file: str, sign: float):
-        table = pd.read_csv(COMPONENTS_DIR / file)
-        speeds = np.unique(table.speed_rpm.to_numpy(float))
-        torques = np.unique(np.abs(table.torque_nm.to_numpy(float)))
-        eff = (
-            table.assign(t_abs=np.abs(table.torque_nm))
-            .pivot(index="speed_rpm", columns="t_abs", values="efficiency")
-            .reindex(index=speeds, columns=torques)
-            .to_numpy(float, copy=True)
-        )
-        w = rpm_to_rad_s(speeds)
-        limit = np.interp(w, env_speed, env_torque)
-        valid = (torques[None, :] <= limit[:, None] * (1 + 1e-9)) & np.isfinite(eff)
-        for i in range(eff.shape[0]):  # fill above the envelope along torque
-            last = np.flatnonzero(valid[i])
-            fill = eff[i, last[-1]] if last.size else np.nanmax(eff[valid])
-            eff[i, ~valid[i]] = fill
-        power = torques[None, :] * w[:, None]
-        loss = (1.0 / eff - 1.0) * power if sign > 0 else (1.0 - eff) * power
-        return w, torques, loss
+    Parameters
+    ----------
+    spec : MotorSpec
+        The motor.
+    grid : LossGrid
+        The loss table (a donor's or the user's own map).
+    name : str
+        The model name (``map-pm25``, ``map-file:my_motor.csv``, ...).
+    scaling : {"linear", "none"}
+        ``linear``: ADVISOR's rule (speed × ``spec`` corner speed / map corner speed, torque × peak-torque
+        ratio, loss × both); ``none``: the map as given (then, for an ``outside="error"`` grid, the motor's
+        envelope must lie inside the map's data, else an :class:`InputError` naming the point).
+    loss_scale : float
+        Multiplies the loss (≥ 0).
+    envelope : TorqueEnvelope or None
+        Overrides the spec's torque limits (the spec's peak power still caps).
+    """
 
-    w, t, loss = grid(eff_file, +1.0)
-    t_regen = loss_regen = None
-    if regen_file is not None:
-        _, t_regen, loss_regen = grid(regen_file, -1.0)
-    return DonorLossGrid(w, t, loss, t_regen, loss_regen, peak_torque, peak_power / peak_torque)
+    def __init__(self, spec: MotorSpec, grid: LossGrid, name: str, scaling: str = "linear", loss_scale: float = 1.0,
+                 envelope: TorqueEnvelope | None = None) -> None:
+        if scaling not in MAP_SCALINGS:
+            raise InputError(f"motor {spec.name} ({name}): map_scaling must be one of {', '.join(MAP_SCALINGS)}, "
+                             f"got {scaling!r}")
+        self.spec = spec
+        self.grid = grid
+        self.model_name = name
+        self.map_scaling = scaling
+        self.loss_scale = _checked_loss_scale(loss_scale, name)
+        if envelope is not None:
+            envelope.check(spec, name)
+        self.envelope = envelope
+        if scaling == "linear":
+            self._speed_scale = spec.corner_speed_rad_s / grid.corner_speed_rad_s
+            self._torque_scale = spec.max_torque_nm / grid.peak_torque_nm
+        else:
+            self._speed_scale = self._torque_scale = 1.0
+        self.mirrored_regen = grid.loss_regen_w is None
+        self.includes_inverter = grid.includes_inverter
+        self.includes_gear_loss = grid.includes_gear_loss
+        if grid.outside == "error":
+            self._check_coverage()
+
+    def loss_w(self, omega_rad_s, torque_nm):
+        """Loss ≥ 0, W; zero where the torque command is zero (motor off). For maps whose quadrant is the
+        sign of T·ω, reverse rotation is the mirror image: loss(−ω, T) = loss(ω, −T)."""
+        if self.grid.quadrant_by_power:
+            w = np.asarray(omega_rad_s, dtype=float)
+            t = np.asarray(torque_nm, dtype=float)
+            torque_nm = np.where(w < 0.0, -t, t)
+        return super().loss_w(omega_rad_s, torque_nm)
+
+    def _loss_w(self, speed_abs, torque_nm):
+        g = self.grid
+        w = speed_abs / self._speed_scale
+        t = torque_nm / self._torque_scale
+        motoring = bilinear(g.speed_rad_s, g.torque_nm, g.loss_motoring_w, w, np.abs(t))
+        if g.loss_regen_w is not None:
+            regen = bilinear(g.regen_speed_rad_s, g.torque_nm_regen, g.loss_regen_w, w, np.abs(t))
+            motoring = np.where(t < 0, regen, motoring)
+        if g.outside == "error":
+            motoring = self._guarded(w, t, motoring)
+        return motoring * self._speed_scale * self._torque_scale * self.loss_scale
+
+    # -- outside the data ("error" grids)
+    def _uncovered(self, w, t, loss):
+        """NaN cells and points off the grid (map coordinates), as a mask broadcast like ``loss``."""
+        g = self.grid
+        y = np.abs(t)
+        off = (w < g.speed_rad_s[0]) | (w > g.speed_rad_s[-1]) | (y < g.torque_nm[0]) | (y > g.torque_nm[-1])
+        if g.loss_regen_w is not None:
+            sr, tr = g.regen_speed_rad_s, g.torque_nm_regen
+            off_regen = (w < sr[0]) | (w > sr[-1]) | (y < tr[0]) | (y > tr[-1])
+            off = np.where(t < 0, off_regen, off)
+        return np.isnan(loss) | off
+
+    def _guarded(self, w, t, loss):
+        bad = self._uncovered(w, t, loss)
+        if not bad.any():
+            return loss
+        wb = np.broadcast_to(w, bad.shape)[bad]
+        tb = np.broadcast_to(t, bad.shape)[bad]
+        speed, torque = wb * self._speed_scale, tb * self._torque_scale
+        inside = (tb != 0.0) & (np.abs(torque) <= self.max_torque_nm(speed) * (1 + 1e-9))
+        if inside.any():
+            i = int(np.argmax(inside))
+            raise InputError(
+                f"motor {self.spec.name} ({self.model_name}): operating point {rad_s_to_rpm(speed[i]):.0f} rpm, "
+                f"{torque[i]:.2f} N·m is inside the motor's envelope but outside the data of the map "
+                f"{self.grid.source} ({self._range_text()}); the map is never extrapolated"
+            )
+        g = self.grid
+        fill = bilinear(g.speed_rad_s, g.torque_nm, g.filled_motoring_w, wb, np.abs(tb))
+        if g.loss_regen_w is not None:
+            fill = np.where(tb < 0, bilinear(g.regen_speed_rad_s, g.torque_nm_regen, g.filled_regen_w, wb,
+                                             np.abs(tb)), fill)
+        out = np.array(np.broadcast_to(loss, bad.shape), dtype=float)
+        out[bad] = fill
+        return out
+
+    def _range_text(self) -> str:
+        g = self.grid
+        s_w, s_t = self._speed_scale, self._torque_scale
+        rpm = rad_s_to_rpm(np.array([g.speed_rad_s[0], g.speed_rad_s[-1]]) * s_w)
+        text = f"data at {rpm[0]:.0f}–{rpm[1]:.0f} rpm, |T| {g.torque_nm[0] * s_t:g}–{g.torque_nm[-1] * s_t:g} N·m"
+        if g.loss_regen_w is None:
+            text += ", regeneration mirrored"
+        return text + (", after linear scaling" if self.map_scaling == "linear" else "")
+
+    def _check_coverage(self) -> None:
+        """Every point of the motor's envelope (speeds 0…ω_max, torques ±envelope) must lie inside the data."""
+        spec = self.spec
+        speed = np.unique(np.concatenate([np.linspace(0.0, spec.max_speed_rad_s, 301), [spec.corner_speed_rad_s]]))
+        speed = speed[speed <= spec.max_speed_rad_s]
+        frac = np.concatenate([np.linspace(-1.0, -0.01, 100), np.linspace(0.01, 1.0, 100)])
+        torque = frac[None, :] * self.max_torque_nm(speed)[:, None]
+        w = np.broadcast_to(speed[:, None], torque.shape)
+        oriented = torque  # speeds ≥ 0 here: the quadrant is the torque's sign
+        wm, tm = w / self._speed_scale, oriented / self._torque_scale
+        g = self.grid
+        loss = bilinear(g.speed_rad_s, g.torque_nm, g.loss_motoring_w, wm, np.abs(tm))
+        if g.loss_regen_w is not None:
+            loss = np.where(tm < 0, bilinear(g.regen_speed_rad_s, g.torque_nm_regen, g.loss_regen_w, wm, np.abs(tm)),
+                            loss)
+        bad = self._uncovered(wm, tm, loss) & (torque != 0.0)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            top = float(self.max_torque_nm(speed[i]))
+            raise InputError(
+                f"motor {spec.name} ({self.model_name}): the map {g.source} does not cover the motor's envelope "
+                f"(map_scaling = {self.map_scaling!r}): {rad_s_to_rpm(speed[i]):.0f} rpm, {torque[i, j]:.2f} N·m "
+                f"(envelope there ±{top:.1f} N·m) is outside its {self._range_text()}; the map is never "
+                "extrapolated: give a map that covers the envelope (rows down to zero speed and torque), an "
+                "envelope_file, or map_scaling = \"linear\""
+            )
 
 
 def bilinear(x_grid: np.ndarray, y_grid: np.ndarray, values: np.ndarray, x, y):
     """Bilinear interpolation on a rectilinear grid, clamped to its edges (vectorised).
 
     Written here because scipy's RegularGridInterpolator is several times slower on the
-    millions of points a PSO run asks for and does not clamp without extra copies.
+    millions of points a PSO run asks for and does not clamp without extra copies. A NaN corner
+    makes the result NaN (map models use that to find points outside their data).
     """
     x = np.clip(x, x_grid[0], x_grid[-1])
     y = np.clip(y, y_grid[0], y_grid[-1])
@@ -356,17 +630,3 @@ def bilinear(x_grid: np.ndarray, y_grid: np.ndarray, values: np.ndarray, x, y):
     v00, v01 = values[i, j], values[i, j + 1]
     v10, v11 = values[i + 1, j], values[i + 1, j + 1]
     return (1 - fx) * ((1 - fy) * v00 + fy * v01) + fx * ((1 - fy) * v10 + fy * v11)
-
-
-MOTOR_MODELS = tuple(f"param-{d}" for d in DONORS) + tuple(f"map-{d}" for d in DONORS) + ("ideal",)
-
-
-def make_motor(spec: MotorSpec, model: str = DEFAULT_MOTOR_MODEL) -> MotorModel:
-    """Build a motor model by name: ``param-pm100`` (default), ``param-pm25``, ``param-pm49``,
-    ``map-pm25``, ``map-pm49``, ``map-pm100`` or ``ideal`` (lossless)."""
-    family, _, donor = model.partition("-")
-    if model not in MOTOR_MODELS:
-        raise InputError(f"unknown motor model {model!r}; choose one of {', '.join(MOTOR_MODELS)}")
-    if model == "ideal":
-        return IdealMotor(spec)
-    return ParametricMotor(spec, donor) if family == "param" else MapMotor(spec, donor)

@@ -41,6 +41,9 @@ class Vehicle:
     # front-axle share of the weight and road adhesion coefficient used by constraint (20)
     driven_axle_load_share: float = 0.5
     adhesion_coefficient: float = 0.75
+    # constant auxiliary electrical load (HVAC, 12 V DC/DC, ...), W; drawn from the battery at every step,
+    # standstill included (not in the paper: 0 by default, identified by studies.identification)
+    auxiliary_power_w: float = 0.0
 
     def __post_init__(self) -> None:
         positive = [
@@ -64,6 +67,9 @@ class Vehicle:
             raise InputError(
                 f"vehicle: driven_axle_load_share must be in (0, 1], got {self.driven_axle_load_share!r}"
             )
+        aux = self.auxiliary_power_w
+        if not (isinstance(aux, (int, float)) and math.isfinite(aux) and aux >= 0):
+            raise InputError(f"vehicle: auxiliary_power_w must be a number ≥ 0, got {aux!r}")
         if not 0.0 <= self.max_grade_pct <= 100.0:
             raise InputError(f"vehicle: max_grade_pct must be in [0, 100], got {self.max_grade_pct!r}")
         if not self.accel_targets or not all(

@@ -62,7 +62,7 @@ def reference_steps(cycles: Sequence[DriveCycle], vehicle: Vehicle, powertrain: 
         miss = ref.trace_miss_mask()[0]
         ref_miss[cycle.name] = miss
         driving = (tau > 0) & ~miss
-        regen = (tau < 0) & (ref.battery_power_w[0] < 0)  # the reference returned energy here
+        regen = (tau < 0) & ((ref.electrical_mg1_w + ref.electrical_mg2_w)[0] < 0)  # the motors returned energy
         active = driving | regen
         dropped[cycle.name] = int(np.count_nonzero(miss & (tau > 0)))
         parts.append((np.full(active.sum(), c_idx), demand.dt_s[active], demand.omega_rad_s[active], tau[active],

@@ -8,8 +8,10 @@ PSO swarm, with no Python loop over designs or time steps (the battery's SOC is 
 fixed point, see :func:`formulations.battery.simulate_pack`).
 
 Energy books (per step, exactly): battery terminal energy = positive wheel energy delivered +
-braking energy at the wheels (≤ 0) + friction braking + transmission loss + motor loss. Trace
-misses (a demand no mode can deliver) are delivered up to the limits and recorded, never hidden.
+braking energy at the wheels (≤ 0) + friction braking + transmission loss + motor loss + auxiliary
+load (a constant electrical draw, ``Vehicle.auxiliary_power_w``, at every step, standstill included;
+0 by default). Trace misses (a demand no mode can deliver) are delivered up to the limits and
+recorded, never hidden.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 from formulations.battery import BatteryPack, PackTrace, default_pack, simulate_pack
 from formulations.cycle import DriveCycle
 from formulations.demand import WheelDemand, wheel_demand
+from formulations.errors import InputError
 from formulations.planetary import (
     MODE_DUAL,
     MODE_MG1,
@@ -81,9 +84,10 @@ class SimulationResult:
     transmission_loss_w: np.ndarray
     friction_brake_w: np.ndarray  # ≥ 0, power dissipated by the friction brakes
     shortfall_w: np.ndarray  # ≥ 0, wheel power demanded but not delivered
-    battery_power_w: np.ndarray  # terminal, positive = discharge
+    battery_power_w: np.ndarray  # terminal, positive = discharge (motors + auxiliary load)
     pack: PackTrace | None
     battery: BatteryPack | None
+    auxiliary_w: np.ndarray | None = None  # ≥ 0, constant auxiliary load (n_designs, 1) or None (no load)
 
     @property
     def n_designs(self) -> int:
@@ -105,6 +109,7 @@ class SimulationResult:
         positive = np.maximum(self.wheel_power_delivered_w, 0.0)
         negative = np.minimum(self.wheel_power_delivered_w, 0.0)
         miss = self.trace_miss_mask()[design]
+        aux = 0.0 if self.auxiliary_w is None else float(self.auxiliary_w[design, 0])
         out = {
             "cycle": self.cycle.name,
             "distance_km": self.cycle.distance_km,
@@ -115,6 +120,7 @@ class SimulationResult:
             "motor_loss_kwh": e(self.motor_loss_w),
             "transmission_loss_kwh": e(self.transmission_loss_w),
             "friction_brake_kwh": e(self.friction_brake_w),
+            "auxiliary_kwh": aux * float(self.dt_s.sum()) / J_PER_KWH,
             "trace_miss": {
                 "steps": int(miss.sum()),
                 "duration_s": float(self.dt_s[miss].sum()),
@@ -153,13 +159,16 @@ def simulate_dual(
     soc_init: float = 0.9,
     policy: ForcedPolicy | None = None,
     demand: WheelDemand | None = None,
+    auxiliary_power_w=None,
 ) -> SimulationResult:
     """Simulate every design of ``powertrain`` on ``cycle`` (rule-based strategy by default).
 
     ``battery=True`` uses the paper's pack, ``False``/``None`` skips the battery (terminal power
     only), or pass a :class:`BatteryPack`. ``policy`` replaces the strategy's mode and split
     choice by a given one. ``demand`` is :func:`wheel_demand` of ``cycle`` and ``vehicle``, when the
-    caller already has it (it is not recomputed).
+    caller already has it (it is not recomputed). ``auxiliary_power_w`` (W, ≥ 0; a number or one value
+    per design) is the constant auxiliary load drawn from the battery at every step; ``None`` takes
+    ``vehicle.auxiliary_power_w`` (0 unless configured).
     """
     strategy = strategy or RuleBasedStrategy()
     demand = demand or wheel_demand(cycle, vehicle)
@@ -230,7 +239,8 @@ def simulate_dual(
         p1, p2 = np.where(no_gain, 0.0, p1), np.where(no_gain, 0.0, p2)
     motor_loss = (p1 - t1 * w1) + (p2 - t2 * w2)
 
-    result = _account(cycle, demand, "dual", delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init)
+    aux = _auxiliary_column(vehicle, auxiliary_power_w, powertrain.n_designs)
+    result = _account(cycle, demand, "dual", delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init, aux)
     result.mode = mode
     result.omega_mg1_rad_s, result.torque_mg1_nm = w1, t1
     result.omega_mg2_rad_s, result.torque_mg2_nm = w2, t2
@@ -245,8 +255,14 @@ def simulate_single(
     battery: BatteryPack | None | bool = True,
     soc_init: float = 0.9,
     demand: WheelDemand | None = None,
+    auxiliary_power_w=None,
 ) -> SimulationResult:
-    """Simulate the single-motor baseline (one design) on ``cycle``."""
+    """Simulate the single-motor baseline (one design) on ``cycle``.
+
+    ``auxiliary_power_w`` (W, ≥ 0): the constant auxiliary load drawn from the battery at every step;
+    ``None`` takes ``vehicle.auxiliary_power_w``. An array of ``m`` values gives ``m`` result rows (the
+    same car under ``m`` auxiliary loads, one vectorised battery run).
+    """
     demand = demand or wheel_demand(cycle, vehicle)
     eta = vehicle.transmission_efficiency
     motor, i0 = powertrain.motor, powertrain.i0
@@ -261,12 +277,30 @@ def simulate_single(
     delivered = np.where(no_gain, 0.0, delivered)
     p = np.where(no_gain, 0.0, p)
     loss = p - delivered * omega
+    aux = _auxiliary_column(vehicle, auxiliary_power_w, None)
+    if aux is not None and aux.shape[0] > 1:  # one row per auxiliary load
+        delivered, p, loss = (np.repeat(a, aux.shape[0], axis=0) for a in (delivered, p, loss))
     zeros = np.zeros_like(p)
-    result = _account(cycle, demand, "single", delivered, i0, eta, p, zeros, loss, battery, soc_init)
+    result = _account(cycle, demand, "single", delivered, i0, eta, p, zeros, loss, battery, soc_init, aux)
     result.mode = np.zeros(p.shape, dtype=int)
     result.omega_mg1_rad_s, result.torque_mg1_nm = np.broadcast_to(omega, p.shape).copy(), delivered
     result.omega_mg2_rad_s, result.torque_mg2_nm = zeros, zeros
     return result
+
+
+def _auxiliary_column(vehicle: Vehicle, auxiliary_power_w, n_designs: int | None) -> np.ndarray | None:
+    """The auxiliary load as a column (rows, 1), W, or None when it is 0 everywhere (then the battery
+    power is the motors' alone, bit for bit). ``n_designs`` (None: any number of rows) fixes the rows."""
+    value = getattr(vehicle, "auxiliary_power_w", 0.0) if auxiliary_power_w is None else auxiliary_power_w
+    aux = np.atleast_1d(np.asarray(value, dtype=float))
+    if aux.ndim != 1 or not np.all(np.isfinite(aux)) or np.any(aux < 0):
+        raise InputError(f"auxiliary_power_w must be a number ≥ 0 or a 1-D array of them (W), got {value!r}")
+    if n_designs is not None and aux.size not in (1, n_designs):
+        raise InputError(f"auxiliary_power_w: {aux.size} values for {n_designs} designs")
+    if not np.any(aux):
+        return None
+    rows = aux.size if n_designs is None else n_designs
+    return np.broadcast_to(aux, (rows,)).reshape(rows, 1).copy()
 
 
 def _split_options(strategy: RuleBasedStrategy) -> dict:
@@ -274,10 +308,11 @@ def _split_options(strategy: RuleBasedStrategy) -> dict:
 
 
 def _account(
-    cycle, demand: WheelDemand, kind: str, delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init
+    cycle, demand: WheelDemand, kind: str, delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init, aux=None
 ) -> SimulationResult:
     """Energy books of a simulated cycle from the delivered carrier torque (final-drive input, N·m),
-    the final drive ``i0`` (scalar or column) and the motors' electrical powers (W)."""
+    the final drive ``i0`` (scalar or column), the motors' electrical powers (W) and the auxiliary
+    load ``aux`` (a (rows, 1) column, W, or None)."""
     wheel_omega = demand.omega_rad_s[None, :]
     carrier_power = delivered_c * (wheel_omega * i0)
     # carrier -> wheel through η_t (×η_t driving, ÷η_t braking: the motors see less braking power)
@@ -289,6 +324,8 @@ def _account(
     shortfall = np.where(braking, 0.0, np.maximum(demand_w - wheel_from_motors, 0.0))
     delivered_w = np.where(braking, demand_w, wheel_from_motors)
     battery_power = p1 + p2
+    if aux is not None:
+        battery_power = battery_power + aux
     pack = None
     if battery is True:
         battery = default_pack()
@@ -302,5 +339,5 @@ def _account(
         omega_mg1_rad_s=empty, torque_mg1_nm=empty, omega_mg2_rad_s=empty, torque_mg2_nm=empty,
         electrical_mg1_w=p1, electrical_mg2_w=p2, motor_loss_w=motor_loss, wheel_power_demand_w=demand_w,
         wheel_power_delivered_w=delivered_w, transmission_loss_w=transmission_loss, friction_brake_w=friction,
-        shortfall_w=shortfall, battery_power_w=battery_power, pack=pack, battery=battery,
+        shortfall_w=shortfall, battery_power_w=battery_power, pack=pack, battery=battery, auxiliary_w=aux,
     )

@@ -19,8 +19,8 @@ from __future__ import annotations
 import pandas as pd
 
 from formulations.planetary import DualMotorPowertrain
-from formulations.programs.relaxed import relaxation_bounds
 from iotools.cycles import load_cycle
+from solvers.relaxation import relaxation_bounds
 from studies.common import REAL_ROAD_CYCLES, StudyContext, StudyResult, available_cycles
 
 CYCLES = ("NEDC", "UDDS", "WLTC")

@@ -15,9 +15,10 @@ from formulations.cycle import DriveCycle
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
 from formulations.planetary import DualMotorPowertrain
-from formulations.programs.relaxed import mode_costs, relaxation_bound, shift_lp, viterbi_min
+from formulations.programs.relaxed import shift_lp
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
+from solvers.relaxation import mode_costs, relaxation_bound, viterbi_min
 from studies.common import StudyContext
 
 V = Vehicle()

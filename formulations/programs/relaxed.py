@@ -1,144 +1,20 @@
-"""A convex relaxation of the mode choice: a certified lower bound on a design's cycle DC-bus energy.
+"""The shift-budget linear program of the mode-choice relaxation (solved and certified by
+:mod:`solvers.relaxation`).
 
-Per step ``t`` the controller picks one of three modes (MG1 alone, MG2 alone, speed coupling with
-the optimal split of eq. (26)); mode ``m`` costs ``c[t, m]`` = the DC-bus (battery-terminal)
-energy of that step in that mode, and a mode that cannot deliver the step is excluded. The costs
-come from the simulator itself (:func:`solvers.simulate.simulate_dual` with a strategy that prefers
-one mode everywhere), so feasibility, regeneration limits and accounting are exactly the rule-based
-simulation's.
-
-**Time-sharing.** Relax the one-hot choice to a convex combination ``λ[t, ·] ∈ Δ³`` (the step's
-time shared between the feasible modes): ``E(λ) = Σ_t Σ_m c[t, m]·λ[t, m]``. Every mode sequence is
-a vertex (λ one-hot), so ``min E(λ) ≤`` the energy of any mode sequence, the rule-based one included.
-
-**Why an LP and not just a sum of minima.** Without coupling between steps the LP decouples and
-its optimum is the per-step oracle ``Σ_t min_m c[t, m]`` — exact, but it says nothing a sort does not.
-The paper's controller is built not to chatter (thresholds with hysteresis), so we bound the
-controllers that shift no more often than the rule-based one: with ``N`` its number of mode changes
-on the cycle, add the convex shift budget ``½·Σ_t ‖λ[t] − λ[t−1]‖₁ ≤ N`` (the relaxation of "at most
-N shifts": for one-hot λ the left side counts the shifts). The rule-based schedule satisfies it, so
-the LP optimum is still ≤ its energy, and ≥ the oracle: a lower bound for every controller with at
-most ``N`` shifts (and the oracle for every controller at all).
-
-**Certified.** The bound does not trust the LP solver's accuracy: for the LP's dual multiplier
-``μ ≥ 0`` of the budget, weak duality gives ``L(μ) = min over mode sequences of [Σ c + μ·(#shifts)]
-− μ·N ≤ LP optimum`` (the inner minimum over the relaxed λ equals that over sequences: ½‖λ − λ'‖₁ is
-the optimal-transport cost between the two steps' distributions with 0/1 costs, so the inner
-problem is a shortest path on a layered graph, solved exactly by a Viterbi recursion). The
-reported bound is ``max(L(0), L(μ))``; ``L(0)`` is the oracle. The speed-coupling costs enter lowered
-by the certified gap of their split (:func:`formulations.programs.split.certified_gap_w`, the loss
-being convex in ω_MG1), so inexact splits cannot lift the bound either. (With a map motor model the
-loss is not convex in speed and no such certificate exists: the bound is then flagged
-``certified=False`` and rests on the grid split being the minimum.)
-
-Energies are DC-bus energies ``Σ (P_MG1 + P_MG2)·dt`` in kWh (the battery model does not enter:
-the terminal energy is SOC-independent), comparable with ``terminal_energy_kwh`` of the simulation.
+Per step ``t`` mode ``m`` costs ``c[t, m]``; the one-hot mode choice is relaxed to time shares
+``λ[t, ·]`` in the simplex, and the shift budget ``½·Σ_t ‖λ[t] − λ[t−1]‖₁ ≤ N`` bounds the number
+of mode changes (for one-hot λ the left side counts the shifts).
 """
 
 from __future__ import annotations
 
-import warnings
-from dataclasses import dataclass, fields
-
 import cvxpy as cp
 import numpy as np
 
-from formulations.cycle import DriveCycle
-from formulations.demand import wheel_demand
 from formulations.errors import InputError
-from formulations.planetary import MODE_DUAL, MODE_NAMES, DualMotorPowertrain, coupling_speed_bounds
-from formulations.programs.split import motors_supported
-from formulations.programs.split_problem import SplitProblem
-from formulations.strategy import RuleBasedStrategy
-from formulations.units import J_PER_KWH
-from formulations.vehicle import Vehicle
-from solvers.simulate import SimulationResult, simulate_dual
-from solvers.split_programs import certified_gap_w
+from formulations.planetary import MODE_NAMES
 
 N_MODES = len(MODE_NAMES)
-
-
-@dataclass(frozen=True)
-class _PreferModeStrategy(RuleBasedStrategy):
-    """The rule-based strategy's machinery (feasibility, fallback, split, regeneration) with one mode
-    preferred at every step; where that mode cannot deliver, the simulator falls back as usual."""
-
-    mode: int = 0
-
-    def preferred_modes(self, speed_kmh: np.ndarray) -> np.ndarray:
-        return np.full(np.shape(speed_kmh), self.mode, dtype=int)
-
-
-@dataclass(frozen=True)
-class ModeCosts:
-    """Per design, step and mode: DC-bus energy (kWh), its certified lower value and feasibility;
-    arrays (n_designs, n_steps, 3), modes in the order of ``MODE_NAMES``."""
-
-    energy_kwh: np.ndarray
-    energy_lb_kwh: np.ndarray
-    allowed: np.ndarray
-    rule_mode: np.ndarray  # (n_designs, n_steps): the rule-based schedule
-    rule_kwh: np.ndarray  # (n_designs,): its DC-bus energy
-    rule_shifts: np.ndarray  # (n_designs,): its number of mode changes
-    certified: bool  # False for non-convex (map) motor models: split costs then taken as exact
-
-
-def mode_costs(cycle: DriveCycle, vehicle: Vehicle, powertrain: DualMotorPowertrain,
-               strategy: RuleBasedStrategy | None = None) -> ModeCosts:
-    """Each mode's cost at every step, from the simulator (one run per preferred mode)."""
-    strategy = strategy or RuleBasedStrategy()
-    demand = wheel_demand(cycle, vehicle)
-    rule = simulate_dual(cycle, vehicle, powertrain, strategy, battery=False, demand=demand)
-    certified = motors_supported(powertrain.mg1, powertrain.mg2)  # convex parametric loss
-    shape = rule.mode.shape + (N_MODES,)
-    energy, lower, allowed = np.zeros(shape), np.zeros(shape), np.zeros(shape, dtype=bool)
-    for m in range(N_MODES):
-        forced = _PreferModeStrategy(**{f.name: getattr(strategy, f.name) for f in fields(RuleBasedStrategy)}, mode=m)
-        res = simulate_dual(cycle, vehicle, powertrain, forced, battery=False, demand=demand)
-        e = res.battery_power_w * res.dt_s / J_PER_KWH
-        energy[..., m] = e
-        gap_w = _split_gap_w(res, powertrain, demand.omega_rad_s) if m == MODE_DUAL and certified else 0.0
-        lower[..., m] = e - gap_w * res.dt_s / J_PER_KWH
-        allowed[..., m] = res.mode == m  # the simulator chose m: it is feasible (or the best it can do)
-    rule_kwh = rule.energy_kwh(rule.battery_power_w)
-    shifts = np.count_nonzero(np.diff(rule.mode, axis=1), axis=1)
-    return ModeCosts(energy, np.minimum(lower, energy), allowed, rule.mode, rule_kwh, shifts, certified)
-
-
-def _split_gap_w(res: SimulationResult, powertrain: DualMotorPowertrain, wheel_omega_rad_s: np.ndarray) -> np.ndarray:
-    """Certified gap (W) of the split the simulation used at its speed-coupling steps (0 elsewhere):
-    the step's split problem is rebuilt from the delivered motor torques (eq. 6) and the limits of
-    :func:`formulations.planetary.coupling_speed_bounds`."""
-    gap = np.zeros(res.mode.shape)
-    ind = res.mode == MODE_DUAL
-    if not ind.any():
-        return gap
-    k, i1, i0 = (np.broadcast_to(powertrain.column(name), ind.shape)[ind] for name in ("k", "i1", "i0"))
-    omega_c = np.broadcast_to(wheel_omega_rad_s[None, :], ind.shape)[ind] * i0  # carrier = wheel × i0
-    t1, t2 = res.torque_mg1_nm[ind], res.torque_mg2_nm[ind]
-    lo, hi, feasible = coupling_speed_bounds(k, i1, omega_c, t1, t2, powertrain.mg1, powertrain.mg2)
-    problem = SplitProblem(powertrain.mg1, powertrain.mg2, k, i1, omega_c, t1, t2, lo, hi, feasible)
-    gap[ind] = np.where(feasible, certified_gap_w(problem, res.omega_mg1_rad_s[ind]), 0.0)
-    return gap
-
-
-@dataclass(frozen=True)
-class RelaxationBound:
-    """The relaxation of one design on one cycle (energies in kWh, DC bus)."""
-
-    lower_bound_kwh: float  # certified: max(L(0), L(μ))
-    lp_kwh: float  # the LP's optimum as the solver reports it
-    oracle_kwh: float  # Σ_t min_m c[t, m] (no shift budget), certified
-    rule_kwh: float
-    shift_budget: int  # N = the rule-based schedule's number of mode changes
-    multiplier: float  # μ, the LP's dual of the shift budget (kWh per shift)
-    lp_status: str
-    certified: bool = True  # False for map motor models (no convexity certificate of the split)
-
-    @property
-    def gap_pct(self) -> float:
-        """How far the rule-based energy lies above the bound, % of the rule-based energy."""
-        return 100.0 * (self.rule_kwh - self.lower_bound_kwh) / self.rule_kwh
 
 
 def shift_lp(costs_kwh: np.ndarray, allowed: np.ndarray, shift_budget: float) -> tuple[cp.Problem, dict]:
@@ -159,43 +35,3 @@ def shift_lp(costs_kwh: np.ndarray, allowed: np.ndarray, shift_budget: float) ->
     problem = cp.Problem(cp.Minimize(cp.sum(cp.multiply(c, lam))), constraints)
     return problem, {"lambda": lam, "jump": jump, "budget": budget}
 
-
-def viterbi_min(costs_kwh: np.ndarray, allowed: np.ndarray, shift_cost_kwh: float) -> float:
-    """``min over mode sequences of Σ_t c[t, m_t] + shift_cost·#shifts`` (exact, excluded modes = +inf)."""
-    c = np.where(allowed, costs_kwh, np.inf)
-    value = c[0].copy()
-    switch = shift_cost_kwh * (1.0 - np.eye(N_MODES))
-    for t in range(1, c.shape[0]):  # a recursion over time: the stages depend on each other
-        value = np.min(value[:, None] + switch, axis=0) + c[t]
-    return float(np.min(value))
-
-
-def relaxation_bound(costs: ModeCosts, design: int = 0, solver: str = cp.CLARABEL) -> RelaxationBound:
-    """Solve the shift LP of one design and certify its value (see the module notes)."""
-    c, ok = costs.energy_lb_kwh[design], costs.allowed[design]
-    budget = int(costs.rule_shifts[design])
-    problem, parts = shift_lp(c, ok, budget)
-    oracle = float(np.sum(np.min(np.where(ok, c, np.inf), axis=1)))
-    try:
-        problem.solve(solver=solver)
-        status = str(problem.status)
-    except cp.error.SolverError as exc:
-        status = f"solver error: {exc}"
-    mu = 0.0
-    lp_value = float("nan")
-    if status == "optimal" and parts["budget"].dual_value is not None:
-        mu = max(0.0, float(parts["budget"].dual_value))
-        lp_value = float(problem.value)
-    else:
-        warnings.warn(f"relaxation LP: status {status!r}; reporting the per-step oracle bound", RuntimeWarning,
-                      stacklevel=2)
-    certified = max(oracle, viterbi_min(c, ok, mu) - mu * budget) if mu > 0 else oracle
-    return RelaxationBound(certified, lp_value, oracle, float(costs.rule_kwh[design]), budget, mu, status,
-                           costs.certified)
-
-
-def relaxation_bounds(cycle: DriveCycle, vehicle: Vehicle, powertrain: DualMotorPowertrain,
-                      strategy: RuleBasedStrategy | None = None) -> list[RelaxationBound]:
-    """:func:`relaxation_bound` for every design of ``powertrain`` on ``cycle``."""
-    costs = mode_costs(cycle, vehicle, powertrain, strategy)
-    return [relaxation_bound(costs, d) for d in range(powertrain.n_designs)]
