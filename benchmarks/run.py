@@ -60,9 +60,9 @@ def bench_split(quick: bool) -> dict[str, float | None]:
     ``*_first_*``: building the program (NLP / DPP canonicalisation) plus the first solve;
     ``split_cvxpy_resolve_udds_s``: a re-solve of the cached DPP program for another design (the
     primary 2.6, 1.9, 3.7), i.e. new parameter values, no re-canonicalisation; grid for scale."""
+    from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
     from formulations.planetary import MODE_DUAL, carrier_torque_nm
     from formulations.programs import split as programs
-    from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
     from solvers import split_programs
     from solvers.split import build_split_problem, solve_split_grid
 
@@ -109,8 +109,8 @@ def bench_dp(quick: bool) -> dict[str, float | None]:
     """DP time on UDDS, 3 modes × 61 MG1 speeds: the paper's optimised design,
     rule-based trajectory + states + backward recursion + forward pass (best of the repeats); the two
     parts separately: the states' operating points and costs, and the recursion over time."""
+    from formulations.design import PAPER_OPTIMIZED_DESIGN as d
     from formulations.strategy import RuleBasedStrategy
-    from formulations.transmission import PAPER_OPTIMIZED_DESIGN as d
     from solvers.dp import TransitionCosts, _recursion, dp_states, solve_dp
 
     vehicle = Vehicle()

@@ -1,5 +1,5 @@
 """Battery pack: an internal-resistance (Rint) model built from shipped cell data, and the
-current-integration SOC of eqs (24)-(25).
+current-integration SOC of eqs. (24)–(25).
 
 Pack: ``OCV_pack = n_s·OCV_cell(SOC)``, ``R_pack = n_s·R_cell(SOC)·(C_cell/C_pack)`` (ADVISOR's
 scaling, DESIGN §3), discharge and charge resistances apart. Terminal power P (positive =
@@ -112,7 +112,7 @@ class PackTrace:
 def simulate_pack(
     pack: BatteryPack, power_w, dt_s, soc_init: float, tol: float = 1e-13, max_iter: int = 50
 ) -> PackTrace:
-    """SOC by current integration, eqs (24)-(25): ``SOC_{k+1} = SOC_k − I_k·dt_k/(3600·C)`` (C in Ah).
+    """SOC by current integration, eqs. (24)–(25): ``SOC_{k+1} = SOC_k − I_k·dt_k/(3600·C)`` (C in Ah).
 
     OCV and R of each interval are taken at the SOC at its start. Solved as a fixed point over
     the whole cycle (vectorised; each sweep is a cumulative sum): the SOC trajectory is iterated

@@ -31,7 +31,7 @@ def band_share_pct(cycle: DriveCycle, band_kmh: tuple[float, float]) -> float:
 
 def band_speeds_kmh(cycle: DriveCycle, band_kmh: tuple[float, float], moving_only: bool = True) -> np.ndarray:
     """Speeds of the samples inside the band (lo ≤ v < hi), km/h; ``moving_only`` drops standstill
-    (v = 0), which a 0-x band otherwise counts. Used for a band's representative speed (eq. 13)."""
+    (v = 0), which a 0-x band otherwise counts. Used for a band's representative speed (eq. (13))."""
     v = cycle.speed_kmh
     mask = _in_band(v, band_kmh) & (v > 0.0) if moving_only else _in_band(v, band_kmh)
     return v[mask]

@@ -25,7 +25,7 @@ class WheelDemand:
 
 
 def wheel_demand(cycle: DriveCycle, vehicle: Vehicle) -> WheelDemand:
-    """Road load of each interval (eq. 18's bracket on the interval scheme)."""
+    """Road load of each interval (eq. (18)'s bracket on the interval scheme)."""
     v = cycle.mean_speed_ms
     force = road_load_force_n(vehicle, v, cycle.accel_ms2, cycle.grade_rad, cycle.moving)
     r = vehicle.wheel_radius_m

@@ -3,7 +3,7 @@ and arrays only (the files behind them are read by :mod:`iotools.components` and
 :mod:`iotools.motor_map`).
 
 A motor is a loss model: ``P_elec = T·ω + P_loss(ω, T)`` with ``P_loss ≥ 0`` in both quadrants
-(DESIGN §2). The paper's efficiency maps (Fig. 3, eq. 23) are pictures, so two families stand in:
+(DESIGN §2). The paper's efficiency maps (Fig. 3, eq. (23)) are pictures, so two families stand in:
 
 * :class:`ParametricMotor` (``param-<donor>``, default ``param-pm100``): the parametric loss
   ``P_loss = C + k_c·T² + k_i·|ω| + k_e·ω² + k_w·|ω|³ + k_1·|T| + k_cw·T²·|ω|`` with coefficients
@@ -160,7 +160,7 @@ class TorqueEnvelope:
         if peak > spec.max_torque_nm * (1 + 1e-9):
             raise InputError(
                 f"motor {spec.name} ({model_name}): the envelope {self.source} reaches {peak:g} N·m, above the "
-                f"motor's max_torque_nm {spec.max_torque_nm:g} (which eqs (19)-(21) and the split limits use): "
+                f"motor's max_torque_nm {spec.max_torque_nm:g} (which eqs. (19)–(21) and the split limits use): "
                 f"raise max_torque_nm to {peak:g} or lower the envelope"
             )
         last_rpm = rad_s_to_rpm(float(self.speed_rad_s[-1]))
@@ -277,7 +277,7 @@ def fit_normalised_coefficients(speed_rad_s, torque_nm, efficiency, peak_power_w
     """Fit the parametric loss to motoring map points, as ``fitted_loss_coefficients.csv`` was made.
 
     Bounded least squares on **efficiency** ``η = P/(P + basis·c)`` with every coefficient ≥ 0 (the
-    convexity of eq. 26), started from non-negative least squares (NNLS) on the loss
+    convexity of eq. (26)), started from non-negative least squares (NNLS) on the loss
     ``P·(1/η − 1)``; coefficients normalised by the donor's peak power, peak torque and corner speed
     (:func:`loss_basis`). Deterministic: the same points give the same coefficients.
 

@@ -1,4 +1,4 @@
-"""Powertrain kinematics: the planetary dual-motor car's three modes (eqs 1-6) and the
+"""Powertrain kinematics: the planetary dual-motor car's three modes (eqs. (1)–(6) and the
 single-motor baseline, from wheel demand to motor speeds and torques.
 
 MG1 drives the sun, MG2 the ring through the fixed gear i1, the carrier the final drive i0. The
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from formulations.design import SINGLE_FINAL_DRIVE, validate_design
 from formulations.errors import InputError
 from formulations.motor import MotorModel
-from formulations.transmission import SINGLE_FINAL_DRIVE, validate_design
 
 MODE_MG1, MODE_MG2, MODE_DUAL = 0, 1, 2
 MODE_NAMES = ("mg1", "mg2", "dual")
@@ -34,42 +34,42 @@ def wheel_torque_nm(carrier_torque, i0, efficiency):
     return np.where(t_c >= 0.0, t_c * i0 * efficiency, t_c * i0 / efficiency)
 
 
-def _mg1_ratio(k):
-    """MG1 (sun) -> carrier ratio ω_MG1/ω_c = T_c/T_MG1 = 1+k: eqs (1)-(2) and eq. (6)'s MG1 side."""
+def mg1_carrier_ratio(k):
+    """MG1 (sun) -> carrier ratio ω_MG1/ω_c = T_c/T_MG1 = 1+k: eqs. (1)–(2) and eq. (6)'s MG1 side."""
     return 1.0 + k
 
 
-def _mg2_ratio(k, i1):
-    """MG2 (ring via i1) -> carrier ratio ω_MG2/ω_c = T_c/T_MG2 = i1·(1+k)/k: eqs (3)-(4) and eq. (6)'s
+def mg2_carrier_ratio(k, i1):
+    """MG2 (ring via i1) -> carrier ratio ω_MG2/ω_c = T_c/T_MG2 = i1·(1+k)/k: eqs. (3)–(4) and eq. (6)'s
     MG2 side."""
     return i1 * (1.0 + k) / k
 
 
 def mg1_mode(k, omega_c, torque_c):
     """Ring locked. Eq. (1): ω_MG1 = (1+k)·ω_c; eq. (2): T_MG1 = T_c/(1+k)."""
-    ratio = _mg1_ratio(k)
+    ratio = mg1_carrier_ratio(k)
     return ratio * omega_c, torque_c / ratio
 
 
 def mg2_mode(k, i1, omega_c, torque_c):
     """Sun locked. Eq. (3): ω_MG2 = i1·(1+k)·ω_c/k; eq. (4): T_MG2 = k·T_c/(i1·(1+k))."""
-    ratio = _mg2_ratio(k, i1)
+    ratio = mg2_carrier_ratio(k, i1)
     return ratio * omega_c, torque_c / ratio
 
 
 def carrier_torque_from_mg1(k, torque_mg1):
-    """Eq. (2) (and eq. 6's MG1 side) read backwards: carrier torque (1+k)·T_MG1."""
-    return _mg1_ratio(k) * torque_mg1
+    """Eq. (2) (and eq. (6)'s MG1 side) read backwards: carrier torque (1+k)·T_MG1."""
+    return mg1_carrier_ratio(k) * torque_mg1
 
 
 def carrier_torque_from_mg2(k, i1, torque_mg2):
-    """Eq. (4) (and eq. 6's MG2 side) read backwards: carrier torque i1·(1+k)·T_MG2/k."""
-    return _mg2_ratio(k, i1) * torque_mg2
+    """Eq. (4) (and eq. (6)'s MG2 side) read backwards: carrier torque i1·(1+k)·T_MG2/k."""
+    return mg2_carrier_ratio(k, i1) * torque_mg2
 
 
 def single_mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel):
     """Largest carrier torque of MG1 mode and of MG2 mode at carrier speed ``omega_c``, N·m (the
-    envelopes through eqs 1-4; 0 where the motor would exceed its maximum speed)."""
+    envelopes through eqs. (1)–(4); 0 where the motor would exceed its maximum speed)."""
     w1, _ = mg1_mode(k, omega_c, 0.0)
     w2, _ = mg2_mode(k, i1, omega_c, 0.0)
     return carrier_torque_from_mg1(k, mg1.max_torque_nm(w1)), carrier_torque_from_mg2(k, i1, mg2.max_torque_nm(w2))
@@ -77,8 +77,8 @@ def single_mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel):
 
 def coupling_torques(k, i1, torque_c):
     """Eq. (6): in speed coupling T_MG1 = T_c/(1+k) and T_MG2 = k·T_c/(i1·(1+k)) together (the torques
-    of eqs 2 and 4 at once)."""
-    return torque_c / _mg1_ratio(k), torque_c / _mg2_ratio(k, i1)
+    of eqs. (2) and 4 at once)."""
+    return torque_c / mg1_carrier_ratio(k), torque_c / mg2_carrier_ratio(k, i1)
 
 
 def coupling_mg2_speed(k, i1, omega_c, omega_mg1):
@@ -87,7 +87,7 @@ def coupling_mg2_speed(k, i1, omega_c, omega_mg1):
 
 
 def coupling_speed_bounds(k, i1, omega_c, torque_mg1, torque_mg2, mg1: MotorModel, mg2: MotorModel):
-    """Interval [lo, hi] of ω_MG1 allowed in speed coupling at fixed torques (eq. 26's limits).
+    """Interval [lo, hi] of ω_MG1 allowed in speed coupling at fixed torques (eq. (26)'s limits).
 
     Each motor's speed and torque limits become speed bounds at its fixed torque:
     ``|ω| ≤ min(ω_max, P_peak/|T|)`` and ``|T| ≤ T_max``; MG2's bound maps to ω_MG1 through eq. (5).
@@ -151,3 +151,61 @@ class SingleMotorPowertrain:
     def __post_init__(self) -> None:
         if not (np.isfinite(self.i0) and self.i0 > 0):
             raise InputError(f"single-motor powertrain: i0 must be a positive ratio, got {self.i0!r}")
+
+
+def coupling_torque_capacity_nm(mg1: MotorModel, mg2: MotorModel, k, i1, omega_c, n_points: int = 61) -> np.ndarray:
+    """Largest carrier torque speed coupling can deliver at ``omega_c`` (any sign of torque), N·m.
+
+    ``max over ω1 of min((1+k)·T1_max(ω1), i1·(1+k)/k·T2_max(ω2(ω1)))`` on a grid of ω1 over
+    MG1's speed range (a feasible point, so a lower bound of the true capacity); 0 where no ω1
+    keeps both motors within their maximum speeds. Arrays (n,).
+    """
+    k, i1, omega_c = (np.asarray(a, dtype=float).ravel() for a in np.broadcast_arrays(k, i1, omega_c))
+    w1 = mg1.spec.max_speed_rad_s * np.linspace(-1.0, 1.0, n_points)[None, :]
+    w2 = coupling_mg2_speed(k[:, None], i1[:, None], omega_c[:, None], w1)
+    kc, i1c = k[:, None], i1[:, None]
+    cap = np.minimum(carrier_torque_from_mg1(kc, mg1.max_torque_nm(w1)),
+                     carrier_torque_from_mg2(kc, i1c, mg2.max_torque_nm(w2)))
+    return cap.max(axis=1)
+
+
+def mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel, coupling_points: int,
+                       need_coupling=None, chunk_elements: int = 400_000) -> np.ndarray:
+    """Largest carrier torque of each mode at carrier speed ``omega_c``, N·m: eqs. (1)–(4) at the
+    envelopes for MG1 and MG2 mode, :func:`coupling_torque_capacity_nm` for speed coupling.
+
+    Parameters
+    ----------
+    k, i1 : array_like
+        Planetary characteristic parameter and MG2 gear ratio, broadcastable to ``omega_c``
+        (e.g. columns (n_designs, 1)).
+    omega_c : ndarray
+        Carrier speed, rad/s, e.g. (n_designs, n_steps).
+    mg1, mg2 : MotorModel
+        The motors.
+    coupling_points : int
+        ω_MG1 grid points of the speed-coupling capacity.
+    need_coupling : ndarray of bool, optional
+        Where the speed-coupling capacity is needed (default everywhere); elsewhere it is 0.
+    chunk_elements : int
+        Entries × grid points per coupling evaluation (bounds the memory; results do not depend on it).
+
+    Returns
+    -------
+    ndarray
+        Shape ``(3,) + omega_c.shape`` in the order MG1, MG2, speed coupling; 0 where a mode would
+        exceed a motor's maximum speed.
+    """
+    omega_c = np.asarray(omega_c, dtype=float)
+    cap = np.zeros((3,) + omega_c.shape)
+    cap[MODE_MG1], cap[MODE_MG2] = single_mode_capacities_nm(k, i1, omega_c, mg1, mg2)
+    need = np.ones(omega_c.shape, dtype=bool) if need_coupling is None else need_coupling
+    kk, ii1 = (np.broadcast_to(a, omega_c.shape)[need] for a in (k, i1))
+    wc = omega_c[need]
+    dual = np.empty(wc.size)
+    rows = max(1, chunk_elements // coupling_points)
+    for start in range(0, wc.size, rows):
+        sl = slice(start, start + rows)
+        dual[sl] = coupling_torque_capacity_nm(mg1, mg2, kk[sl], ii1[sl], wc[sl], coupling_points)
+    cap[MODE_DUAL][need] = dual
+    return cap

@@ -7,47 +7,20 @@ grid search; every function broadcasts over arrays of designs.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from formulations.design import K_BOUNDS, SINGLE_FINAL_DRIVE
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, MotorSpec
+from formulations.planetary import mg1_carrier_ratio, mg2_carrier_ratio
 from formulations.units import grade_pct_to_rad, kmh_to_ms, rad_to_grade_pct
 from formulations.vehicle import Vehicle, road_load_force_n
 
-K_BOUNDS = (1.5, 4.0)  # structural range of the planetary characteristic parameter (section 3.3.1)
-KMH_PER_RPM_M = 0.377  # eq. (13): u [km/h] = 0.377·r [m]·n [rpm]/i; 0.377 ≈ 2π·3.6/60, rounded as in the paper
-
-
-def validate_design(k, i1, i0) -> None:
-    """Raise :class:`InputError` unless 1.5 ≤ k ≤ 4 and the ratios are positive and finite."""
-    k, i1, i0 = (np.asarray(x, dtype=float) for x in (k, i1, i0))
-    if not np.all(np.isfinite(k) & (k >= K_BOUNDS[0]) & (k <= K_BOUNDS[1])):
-        raise InputError(f"design: k must be in [{K_BOUNDS[0]}, {K_BOUNDS[1]}], got {k}")
-    for name, value in (("i1", i1), ("i0", i0)):
-        if not np.all(np.isfinite(value) & (value > 0)):
-            raise InputError(f"design: {name} must be a positive ratio, got {value}")
-
-
-@dataclass(frozen=True)
-class PlanetaryDesign:
-    """Transmission parameters of the dual-motor car: k (ring/sun), i1 (MG2 fixed gear), i0 (final)."""
-
-    k: float
-    i1: float
-    i0: float
-
-    def __post_init__(self) -> None:
-        validate_design(self.k, self.i1, self.i0)
-
-    def as_dict(self) -> dict[str, float]:
-        return {"k": self.k, "i1": self.i1, "i0": self.i0}
-
-
-PRIMARY_DESIGN = PlanetaryDesign(2.6, 1.9, 3.7)  # section 3.3.1, Table 5 "primary"
-PAPER_OPTIMIZED_DESIGN = PlanetaryDesign(2.4, 1.8, 4.1)  # Table 5 "optimized" / Table 6
-SINGLE_FINAL_DRIVE = 8.28  # Table 1 baseline
+KMH_PER_RPM_M = 2.0 * math.pi * 3.6 / 60.0  # eq. (13): u [km/h] = 0.377·r [m]·n [rpm]/i, 0.377 = 2π·3.6/60 exactly
+PAPER_KMH_PER_RPM_M = 0.377  # the paper's rounded constant of eq. (13), used only where Table 5 is printed
 
 
 def _traction_per_torque(vehicle: Vehicle) -> float:
@@ -56,7 +29,7 @@ def _traction_per_torque(vehicle: Vehicle) -> float:
 
 
 def grade_force_n(vehicle: Vehicle, grade_pct: float | None = None) -> float:
-    """m·g·(f·cos α + sin α) at the target grade (Table 1: 28 %), N: the road load (eq. 18 with grade)
+    """m·g·(f·cos α + sin α) at the target grade (Table 1: 28 %), N: the road load (eq. (18) with grade)
     without aero and inertia, as in (15) and (19)."""
     alpha = grade_pct_to_rad(vehicle.max_grade_pct if grade_pct is None else grade_pct)
     return float(road_load_force_n(vehicle, 0.0, grade_rad=alpha, moving=True))
@@ -70,7 +43,7 @@ def ratio_bounds(vehicle: Vehicle, max_torque_nm: float, max_speed_rpm: float) -
 
 
 def min_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC) -> float:
-    """Lower bound of i0·(1+k) from (19): MG1 alone climbs the target grade (eq. 15's grade limit for MG1)."""
+    """Lower bound of i0·(1+k) from (19): MG1 alone climbs the target grade (eq. (15)'s grade limit for MG1)."""
     return ratio_bounds(vehicle, mg1.max_torque_nm, mg1.max_speed_rpm)[0]
 
 
@@ -98,14 +71,32 @@ def mg1_min_torque_nm(vehicle: Vehicle, total_ratio):
     return climb_force_n(vehicle) * _traction_per_torque(vehicle) / np.asarray(total_ratio, dtype=float)
 
 
-def coupled_max_speed_kmh(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC):
-    """Kinematic top speed in speed coupling, both motors at maximum speed (Willis, eq. 5), km/h.
+def coupled_max_speed_kmh(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC,
+                          kmh_per_rpm_m: float = KMH_PER_RPM_M):
+    """Kinematic top speed in speed coupling, both motors at maximum speed (Willis, eq. (5)), km/h.
 
     ``u = 0.377·r·(n1/(1+k) + k·n2/(i1·(1+k)))/i0`` — the right-hand side of (21) solved for u.
+
+    Parameters
+    ----------
+    k, i1, i0 : array_like
+        Design parameters (broadcast).
+    vehicle : Vehicle
+        Wheel radius.
+    mg1, mg2 : MotorSpec
+        Maximum speeds of the motors.
+    kmh_per_rpm_m : float
+        The constant of eq. (13): exact 2π·3.6/60 by default; :data:`PAPER_KMH_PER_RPM_M` reproduces
+        the paper's rounding (Table 5).
+
+    Returns
+    -------
+    ndarray
+        Top speed, km/h.
     """
     k, i1, i0 = _as_arrays(k, i1, i0)
     carrier_rpm = mg1.max_speed_rpm / (1 + k) + k * mg2.max_speed_rpm / (i1 * (1 + k))
-    return KMH_PER_RPM_M * carrier_rpm * vehicle.wheel_radius_m / i0
+    return kmh_per_rpm_m * carrier_rpm * vehicle.wheel_radius_m / i0
 
 
 def constraint_values(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC):
@@ -148,23 +139,23 @@ def is_feasible(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: Mot
 
 
 def grade_from_force(vehicle: Vehicle, force_n):
-    """Steepest grade (%) where ``m·g·(f·cos α + sin α) = force_n`` (no aero, as in eq. 19)."""
+    """Steepest grade (%) where ``m·g·(f·cos α + sin α) = force_n`` (no aero, as in eq. (19))."""
     f = vehicle.rolling_coefficient
     x = np.clip(np.asarray(force_n, dtype=float) / (vehicle.weight_n * np.hypot(1.0, f)), -1.0, 1.0)
     return rad_to_grade_pct(np.arcsin(x) - np.arctan(f))
 
 
 def mg1_max_grade_pct(k, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC):
-    """Maximum grade in MG1 mode at MG1's stall torque (eq. 2), %: Table 5's climbing grade.
+    """Maximum grade in MG1 mode at MG1's stall torque (eq. (2)), %: Table 5's climbing grade.
 
-    Speed coupling cannot exceed it (its carrier torque is capped by MG1's share, eq. 6); MG2 mode
+    Speed coupling cannot exceed it (its carrier torque is capped by MG1's share, eq. (6)); MG2 mode
     can when ``i1/k > T_MG1,max/T_MG2,max`` — :mod:`solvers.performance` takes the best mode."""
     force = mg1.max_torque_nm * mg1_ratio(k, i0) / _traction_per_torque(vehicle)
     return grade_from_force(vehicle, force)
 
 
 def single_max_speed_kmh(vehicle: Vehicle, spec: MotorSpec, ratio: float = SINGLE_FINAL_DRIVE) -> float:
-    """Kinematic top speed of the single-motor car (eq. 13 at the maximum speed), km/h."""
+    """Kinematic top speed of the single-motor car (eq. (13) at the maximum speed), km/h."""
     return float(spec.max_speed_rpm * speed_ratio_kmh_per_rpm(vehicle, ratio))
 
 
@@ -179,14 +170,35 @@ def motor_rpm_at(vehicle: Vehicle, speed_kmh, total_ratio):
 
 
 def mg1_ratio(k, i0):
-    """Total ratio MG1 -> wheel in MG1 mode: i0·(1+k) (eq. 1)."""
-    return np.asarray(i0, float) * (1 + np.asarray(k, float))
+    """Total ratio MG1 -> wheel in MG1 mode, ``i0·(1+k)``: eq. (1) times the final drive.
+
+    Parameters
+    ----------
+    k, i0 : array_like
+        Planetary characteristic parameter and final-drive ratio.
+
+    Returns
+    -------
+    ndarray
+        ω_MG1/ω_wheel.
+    """
+    return np.asarray(i0, float) * mg1_carrier_ratio(np.asarray(k, float))
 
 
 def mg2_ratio(k, i1, i0):
-    """Total ratio MG2 -> wheel in MG2 mode: i0·i1·(1+k)/k (eq. 3)."""
-    k = np.asarray(k, float)
-    return np.asarray(i0, float) * np.asarray(i1, float) * (1 + k) / k
+    """Total ratio MG2 -> wheel in MG2 mode, ``i0·i1·(1+k)/k``: eq. (3) times the final drive.
+
+    Parameters
+    ----------
+    k, i1, i0 : array_like
+        Planetary characteristic parameter, MG2 gear ratio and final-drive ratio.
+
+    Returns
+    -------
+    ndarray
+        ω_MG2/ω_wheel.
+    """
+    return np.asarray(i0, float) * mg2_carrier_ratio(np.asarray(k, float), np.asarray(i1, float))
 
 
 @dataclass(frozen=True)
@@ -200,7 +212,6 @@ class SearchBox:
     def as_dict(self) -> dict:
         return {name: [float(lo), float(hi)] for name, lo, hi in zip(("k", "i1", "i0"), self.lower, self.upper,
                                                                       strict=True)}
-
 
 
 def search_box(vehicle: Vehicle | None = None, mg1=MG1_SPEC, mg2=MG2_SPEC) -> SearchBox:
@@ -219,7 +230,7 @@ def search_box(vehicle: Vehicle | None = None, mg1=MG1_SPEC, mg2=MG2_SPEC) -> Se
     k_lo, k_hi = K_BOUNDS
     ratio_lo, ratio_hi = min_mg1_ratio(vehicle, mg1), max_mg1_ratio(vehicle, mg1)
     i0_lo, i0_hi = ratio_lo / (1.0 + k_hi), ratio_hi / (1.0 + k_lo)
-    # (21): u_max(i1) = a + b/i1 (eq. 5 with both motors at top speed); solve u_max(i1) = target
+    # (21): u_max(i1) = a + b/i1 (eq. (5) with both motors at top speed); solve u_max(i1) = target
     a = float(coupled_max_speed_kmh(k_hi, np.inf, i0_lo, vehicle, mg1, mg2))
     b = float(coupled_max_speed_kmh(k_hi, 1.0, i0_lo, vehicle, mg1, mg2)) - a
     if vehicle.max_speed_kmh <= a:

@@ -145,7 +145,7 @@ def p_max_grade_w(vehicle: Vehicle) -> float:
 
 @dataclass(frozen=True)
 class PowerSizing:
-    """Result of eqs (7)-(10), W."""
+    """Result of eqs. (7)–(10), W."""
 
     p_max1_w: float  # top speed, eq. (7)
     p_max2_w: float  # acceleration, eq. (8) (the most demanding of the targets)
@@ -154,7 +154,7 @@ class PowerSizing:
 
 
 def size_power(vehicle: Vehicle, rounding_w: float = 10e3) -> PowerSizing:
-    """Eqs (7)-(10): demand power; the design value rounds the maximum up to a multiple of
+    """Eqs. (7)-(10): demand power; the design value rounds the maximum up to a multiple of
     ``rounding_w`` (10 kW: 77.5 -> 80 kW as in the paper)."""
     p1 = p_max_top_speed_w(vehicle)
     p2 = max(p_max_acceleration_w(vehicle, u, t) for u, t in vehicle.accel_targets)
@@ -171,7 +171,7 @@ def cruise_energy_j(vehicle: Vehicle) -> float:
 
 @dataclass(frozen=True)
 class BatterySizing:
-    """Result of eqs (11)-(12)."""
+    """Result of eqs. (11)–(12)."""
 
     energy_required_j: float
     pack_voltage_v: float
@@ -182,7 +182,7 @@ class BatterySizing:
 def size_battery(
     vehicle: Vehicle, pack_voltage_v: float = 360.0, soc_window: float = 0.9, rounding_ah: float = 5.0
 ) -> BatterySizing:
-    """Eqs (11)-(12): ``U·C·ζ_SOC ≥ W_1`` with U = 360 V (98 × 3.7 V, as the paper rounds it) and
+    """Eqs. (11)-(12): ``U·C·ζ_SOC ≥ W_1`` with U = 360 V (98 × 3.7 V, as the paper rounds it) and
     ζ_SOC = 0.9; the chosen capacity rounds up to a multiple of ``rounding_ah`` (141.2 -> 145 Ah)."""
     if not pack_voltage_v > 0:
         raise InputError(f"battery sizing: pack_voltage_v must be > 0 V, got {pack_voltage_v!r}")

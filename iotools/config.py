@@ -18,10 +18,10 @@ from pathlib import Path
 from typing import Any
 
 from formulations.battery import CELLS, BatteryPack, load_cell
+from formulations.design import K_BOUNDS, PlanetaryDesign
 from formulations.errors import InputError
 from formulations.motor import DEFAULT_MOTOR_MODEL, MOTOR_MODELS, MotorSpec, make_motor
 from formulations.strategy import SPLIT_METHODS, RuleBasedStrategy
-from formulations.transmission import K_BOUNDS, PlanetaryDesign
 from formulations.units import W_PER_KW
 from formulations.vehicle import Vehicle
 from iotools.paths import DATA_DIR
@@ -78,6 +78,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "max_grade_pct": Key(float, 0.0, 100.0), "grade_speed_kmh": Key(float, 0.0, 200.0, True),
         "cruise_speed_kmh": Key(float, 0.0, 300.0, True), "cruise_range_km": _pos(),
         "driven_axle_load_share": Key(float, 0.0, 1.0, True), "adhesion_coefficient": Key(float, 0.0, 2.0, True),
+        "auxiliary_power_kw": Key(float, 0.0, 50.0),
     },
     "motors": {"model": Key(str, choices=_MOTOR_MODEL_CHOICES)},
     "motors.mg1": _MOTOR, "motors.mg2": _MOTOR, "motors.baseline": _MOTOR,
@@ -207,6 +208,7 @@ def load_config(files: list[str | Path] | tuple = (), overrides: list[str] | tup
 def build_vehicle(cfg: Config) -> Vehicle:
     v = cfg.section("vehicle")
     v["accel_targets"] = tuple(tuple(float(x) for x in pair) for pair in v["accel_targets"])
+    v["auxiliary_power_w"] = v.pop("auxiliary_power_kw") * W_PER_KW
     return _built(lambda: Vehicle(**v), cfg, "vehicle")
 
 

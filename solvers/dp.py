@@ -3,9 +3,9 @@
 
 Stages are the cycle's intervals. States at each interval (``S = n_speeds + 3``):
 
-* MG1 mode and MG2 mode, each one exact state (its motor speeds follow from the vehicle speed, eqs 1, 3);
+* MG1 mode and MG2 mode, each one exact state (its motor speeds follow from the vehicle speed, eqs. (1), (3));
 * speed coupling at ``n_speeds`` values of ω_MG1 spanning that interval's feasible range [lo, hi] at
-  the delivered torque (eq. 26's limits, :func:`formulations.planetary.coupling_speed_bounds`), evenly
+  the delivered torque (eq. (26)'s limits, :func:`formulations.planetary.coupling_speed_bounds`), evenly
   spaced — a per-step grid, so every grid point is feasible and nothing is wasted on masked points;
 * one more speed-coupling state: the rule-based trajectory's own ω_MG1 where the rule is in speed
   coupling, and the eq. (26) optimum (the grid-plus-golden-section split) elsewhere. With it, the
@@ -68,7 +68,7 @@ DEFAULT_MOTOR_EFFICIENCY = 0.9  # nominal η for rotor kinetic energy passing th
 DEFAULT_SHIFT_ENERGY_J = 50.0  # brake actuation per mode change (e.g. ~100 W for 0.5 s)
 DEFAULT_SHORTFALL_PENALTY = 1e3  # J of cost per J of missed wheel energy
 DEFAULT_OVERSPEED_PENALTY_J = 1e9  # per interval of a single mode beyond its motor's maximum speed
-_MAX_ROW_STEPS = 400_000  # states x designs x steps per simulate_dual call (bounds the memory)
+MAX_ROW_STEPS = 400_000  # states x designs x steps per simulate_dual call (bounds the memory)
 _RECURSION_CHECK_REL = 1e-9
 
 
@@ -210,7 +210,7 @@ def dp_states(
         w1, w2, energy, shortfall = res
     else:
         # single modes through the simulator (2 rows per design); speed coupling from the probe's torques
-        # and SplitProblem.electrical_power_w, the function the simulator evaluates in speed coupling (eq. 5
+        # and SplitProblem.electrical_power_w, the function the simulator evaluates in speed coupling (eq. (5)
         # for ω_MG2, the motors' loss models), with the simulator's regeneration rule: braking that would
         # draw power is left to the friction brakes (P = 0). Identical to the reference path, bit for bit
         # (tests/test_dp.py); the shortfall of speed coupling does not depend on the split.
@@ -339,7 +339,7 @@ def solve_dp(
     overspeed_penalty_j: float = DEFAULT_OVERSPEED_PENALTY_J,
     demand: WheelDemand | None = None,
     keep_states: bool = False,
-    max_row_steps: int = _MAX_ROW_STEPS,
+    max_row_steps: int = MAX_ROW_STEPS,
 ) -> DpResult:
     """DP-optimal mode and split of every design of ``powertrain`` on ``cycle`` (chunks of designs)."""
     if int(n_speeds) != n_speeds or n_speeds < 0:
@@ -407,37 +407,6 @@ def resimulate(dp: DpResult, vehicle: Vehicle, powertrain: DualMotorPowertrain, 
     return res, (res.battery_power_w * res.dt_s).sum(axis=1) + trans_e
 
 
-def per_step_bound_j(
-    cycle: DriveCycle,
-    vehicle: Vehicle,
-    powertrain: DualMotorPowertrain,
-    strategy: RuleBasedStrategy | None = None,
-    shortfall_penalty: float = DEFAULT_SHORTFALL_PENALTY,
-    overspeed_penalty_j: float = DEFAULT_OVERSPEED_PENALTY_J,
-    demand: WheelDemand | None = None,
-    max_row_steps: int = _MAX_ROW_STEPS,
-) -> np.ndarray:
-    """A lower bound of each design's DP objective (n,), J: Σ over intervals of the cheapest of MG1
-    mode, MG2 mode and speed coupling at the eq. (26) optimum, with no transition costs.
-
-    Valid because a rest-to-rest trajectory's transition cost is ≥ 0 (``max(ΔE/η, ΔE·η) ≥ ΔE`` and the
-    ΔE telescope to 0; shifts cost ≥ 0) and, for convex motor models, the eq. (26) point is the cheapest
-    speed-coupling point of the interval (to the golden-section tolerance).
-    """
-    strategy = strategy or RuleBasedStrategy()
-    demand = demand or wheel_demand(cycle, vehicle)
-    n_t = demand.dt_s.size
-    per_call = max(1, max_row_steps // (3 * n_t))
-    out = []
-    for start in range(0, powertrain.n_designs, per_call):
-        sl = slice(start, start + per_call)
-        sub = DualMotorPowertrain(powertrain.mg1, powertrain.mg2, powertrain.k[sl], powertrain.i1[sl],
-                                  powertrain.i0[sl])
-        states = dp_states(cycle, vehicle, sub, strategy, demand, 0, None, shortfall_penalty, overspeed_penalty_j)
-        out.append(states.stage_cost_j.min(axis=2).sum(axis=1))
-    return np.concatenate(out)
-
-
 def evaluate_dp(
     cycle: DriveCycle,
     vehicle: Vehicle,
@@ -480,93 +449,3 @@ def evaluate_dp(
     return out
 
 
-@dataclass
-class JointBound:
-    """The lowest DP energy over a set of designs and cycles (DESIGN §4.3), found by bound pruning."""
-
-    lower_bound_j: float  # ≤ the DP objective (summed over the cycles) of every design of the set
-    best_design: np.ndarray  # (3,) lowest DP objective among the designs whose DP was solved
-    best_dc_energy_j: float  # its DC-bus energy (stage + transitions), summed over the cycles
-    best_per_cycle_j: dict[str, float]
-    best_penalty_j: float
-    exact: bool  # the bound is the exact minimum over the set (no design left undecided)
-    designs: np.ndarray  # (n, 3) the set
-    bound_j: np.ndarray  # (n,) per-step (transition-free) lower bound of each design, summed over cycles
-    dp_objective_j: np.ndarray  # (n,) DP objective where solved, NaN where pruned
-    n_dp: int
-
-
-def joint_lower_bound(
-    cycles,
-    vehicle: Vehicle,
-    mg1,
-    mg2,
-    designs,
-    strategy: RuleBasedStrategy | None = None,
-    n_speeds: int = DEFAULT_N_SPEEDS,
-    costs: TransitionCosts | None = None,
-    batch: int = 8,
-    max_dp_designs: int | None = None,
-    progress: bool = False,
-) -> JointBound:
-    """min over ``designs`` of the DP objective summed over ``cycles``, without solving every DP.
-
-    Each design's transition-free per-step bound (:func:`per_step_bound_j`) is a lower bound of its DP
-    objective; designs are solved in order of that bound (``batch`` designs per vectorised DP) until the
-    next bound is not below the incumbent (relative margin 1e-9 for the golden-section tolerance).
-    With ``max_dp_designs`` the search may stop earlier; the reported bound is then
-    ``min(incumbent, smallest bound of the designs left)``, still a lower bound over the set.
-    """
-    strategy = strategy or RuleBasedStrategy()
-    x = np.atleast_2d(np.asarray(designs, dtype=float))
-    if x.shape[0] == 0:
-        raise InputError("joint lower bound: no designs")
-    if int(batch) != batch or batch < 1:
-        raise InputError(f"joint lower bound: batch must be a whole number ≥ 1, got {batch!r}")
-    powertrain = DualMotorPowertrain(mg1, mg2, x[:, 0], x[:, 1], x[:, 2])
-    costs = costs or TransitionCosts.for_powertrain(powertrain)
-    demands = [wheel_demand(c, vehicle) for c in cycles]
-    bound = sum(per_step_bound_j(c, vehicle, powertrain, strategy, demand=d) for c, d in zip(cycles, demands,
-                                                                                          strict=True))
-    order = np.argsort(bound, kind="stable")
-    dp_obj = np.full(x.shape[0], np.nan)
-    dc = np.full(x.shape[0], np.nan)
-    pen = np.full(x.shape[0], np.nan)
-    per_cycle = np.full((x.shape[0], len(cycles)), np.nan)
-    incumbent = np.inf
-    limit = x.shape[0] if max_dp_designs is None else max(1, int(max_dp_designs))
-    done = 0
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=min(limit, x.shape[0]), desc="DP (joint bound)", unit="design", leave=False)
-    try:
-        while done < min(limit, x.shape[0]) and bound[order[done]] * (1.0 - 1e-9) < incumbent:
-            sel = order[done:min(done + batch, limit)]
-            sub = DualMotorPowertrain(mg1, mg2, x[sel, 0], x[sel, 1], x[sel, 2])
-            obj = np.zeros(sel.size)
-            for c, (cycle, demand) in enumerate(zip(cycles, demands, strict=True)):
-                r = solve_dp(cycle, vehicle, sub, strategy, n_speeds, costs, demand=demand)
-                obj += r.objective_j
-                per_cycle[sel, c] = r.dc_energy_j
-                pen[sel] = np.nan_to_num(pen[sel]) + r.penalty_j
-            dp_obj[sel] = obj
-            dc[sel] = per_cycle[sel].sum(axis=1)
-            incumbent = min(incumbent, float(obj.min()))
-            done += sel.size
-            if bar is not None:
-                bar.update(sel.size)
-    finally:
-        if bar is not None:
-            bar.close()
-    best = int(np.nanargmin(dp_obj))
-    left = order[done:]
-    exact = left.size == 0 or bound[left[0]] * (1.0 - 1e-9) >= incumbent
-    lower = incumbent if exact else min(incumbent, float(bound[left].min()))
-    return JointBound(
-        lower_bound_j=float(lower), best_design=x[best].copy(), best_dc_energy_j=float(dc[best]),
-        best_per_cycle_j={c.name: float(per_cycle[best, i]) for i, c in enumerate(cycles)},
-        best_penalty_j=float(pen[best]), exact=bool(exact), designs=x, bound_j=bound, dp_objective_j=dp_obj,
-        n_dp=int(done),
-    )

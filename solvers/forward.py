@@ -6,14 +6,14 @@ One time step (default dt = 0.1 s; the cycle is interpolated linearly between it
 
 1. Driver: PI on the speed error ``e = v_ref − v`` with a feedforward of the reference
    acceleration over the next step and of the road load at the actual speed:
-   ``a_cmd = a_ref + K_p·e + K_i·∫e dt`` and ``F_dem = road_load_force_n(v, a_cmd)`` (eq. 18; rolling
+   ``a_cmd = a_ref + K_p·e + K_i·∫e dt`` and ``F_dem = road_load_force_n(v, a_cmd)`` (eq. (18); rolling
    and grade included from rest on, as the driver means to move). The integrator stops while
    traction is saturated (anti-windup) and is reset at standstill; with the feedforward off it is a
    plain PI on the road-load-compensated car.
-2. Accelerator (eq. 22, ``T_motor = AP·f(ω_motor)``): ``AP = F_dem/F_full(v̄)``, clipped to [0, 1],
+2. Accelerator (eq. (22), ``T_motor = AP·f(ω_motor)``): ``AP = F_dem/F_full(v̄)``, clipped to [0, 1],
    where ``F_full`` is the full-load envelope of :func:`solvers.performance.max_tractive_force_n`
    (the best of MG1, MG2 and speed coupling with both motors' envelopes and the planetary's torque
-   ratio, eq. 6; the adhesion cap of (20)); the wheels get ``AP·F_full``. A negative demand is met
+   ratio, eq. (6); the adhesion cap of (20)); the wheels get ``AP·F_full``. A negative demand is met
    by the motors' regeneration and the friction brakes (the brakes hold the car at standstill).
 3. Vehicle: ``v_{n+1} = v_n + dt·(F − F_road(v̄))/(δ·m)`` with ``v̄ = (v_n + v_{n+1})/2``, the
    interval scheme of DESIGN §2, solved by fixed-point iteration — so the interval's wheel force
@@ -24,7 +24,7 @@ The powertrain controller — the rule-based mode from the actual speed (formula
 its hysteresis and fallback) and in speed coupling the optimal split of eq. (26) via solvers.split
 — only decides *how* the motors produce the wheel force the driver asked for; it feeds back into
 the dynamics only through the capacity, and the full-load envelope is the largest capacity any
-mode has. So the motor operating points, the electrical energy and the battery (eqs 24-25) of
+mode has. So the motor operating points, the electrical energy and the battery (eqs. (24)–(25) of
 the driven trace are evaluated once, after the loop, by :func:`solvers.simulate.simulate_dual` on
 that trace — the one implementation of the modes, the split and the energy books. That every
 step the driver asked for is delivered by the mode the strategy picks is checked (``trace_miss``
@@ -81,7 +81,7 @@ class ForwardResult:
     wheel_force_n: np.ndarray  # what the wheels got (traction or total braking)
     full_load_force_n: np.ndarray  # F_full(v̄) per step
     accelerator: np.ndarray  # AP in [0, 1] against the full-load envelope (0 while braking)
-    mode_accelerator: np.ndarray  # AP against the active mode's own envelope (eq. 22 per motor)
+    mode_accelerator: np.ndarray  # AP against the active mode's own envelope (eq. (22) per motor)
     saturated: np.ndarray  # bool: the demand exceeded the full-load envelope
     simulation: SimulationResult  # simulate_dual on ``trace`` (modes, split, energy, battery)
 
@@ -206,7 +206,7 @@ def simulate_forward(
                        meta={"dt_s": float(dt.mean()), "driver": driver})
     simulation = simulate_dual(trace, vehicle, powertrain, strategy, battery=battery, soc_init=soc_init)
 
-    # per-step forces and the accelerator signal (eq. 22) from the driven trace
+    # per-step forces and the accelerator signal (eq. (22)) from the driven trace
     v_bar = trace.mean_speed_ms
     wheel_force = road_load_force_n(vehicle, v_bar, trace.accel_ms2, trace.grade_rad, trace.moving)
     f_full = max_tractive_force_n(vehicle, powertrain, v_bar, points)[0]

@@ -24,8 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from formulations.design import PlanetaryDesign
 from formulations.errors import InputError
-from formulations.transmission import PlanetaryDesign, SearchBox, is_feasible, search_box
+from formulations.transmission import SearchBox, is_feasible, search_box
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective
 
 DEFAULT_RESOLUTION = 0.05

@@ -1,6 +1,6 @@
-"""The transmission-design objective of section 3.3.2, eqs (16)-(18), for a batch of designs.
+"""The transmission-design objective of section 3.3.2, eqs. (16)–(18), for a batch of designs.
 
-Variables (eq. 16): ``X = [k, i1, i0]``, one design per row of an (n, 3) array. Objective (eq. 17):
+Variables (eq. (16)): ``X = [k, i1, i0]``, one design per row of an (n, 3) array. Objective (eq. (17)):
 the energy the motors draw over several cycles, ``Q = ∫ ΔP/η_motor dt`` with ΔP the road-load
 power of eq. (18) — here the backward simulation of :func:`solvers.simulate.simulate_dual` under
 the rule-based strategy with the optimal split (the road load, the mode kinematics, the motor
@@ -46,15 +46,12 @@ import numpy as np
 from formulations.battery import BatteryPack
 from formulations.cycle import DriveCycle
 from formulations.demand import WheelDemand, wheel_demand
+from formulations.design import K_BOUNDS
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, MotorModel, make_motor
 from formulations.planetary import DualMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
-from formulations.transmission import (
-    K_BOUNDS,
-    adhesion_force_n,
-    constraint_values,
-)
+from formulations.transmission import adhesion_force_n, constraint_values
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
@@ -132,7 +129,7 @@ class ObjectiveValues:
 
 @dataclass
 class DesignObjective:
-    """Eqs (16)-(18) over ``cycles`` for batches of designs (the PSO's and the grid's objective).
+    """Eqs. (16)-(18) over ``cycles`` for batches of designs (the PSO's and the grid's objective).
 
     One ``simulate_dual`` call per cycle for the whole batch (chunked so that a call holds at most
     ``max_design_steps`` design-steps); designs that violate (19)-(21) are not simulated.

@@ -26,7 +26,7 @@ are taken as instantaneous and the battery as able to supply the motors' peak po
   ``scipy.integrate.quad`` on the exact envelope.
 * Top speed: the lowest speed at which the envelope falls below the level-road load, i.e. the
   speed the car settles at when accelerating from rest at full load; it never exceeds the
-  kinematic limit (all motors at their maximum speeds: eq. 5/(21) for the planetary car). Found on
+  kinematic limit (all motors at their maximum speeds: eq. (5)/(21) for the planetary car). Found on
   a speed grid and refined by bisection on the exact envelope.
 * Gradeability at a speed (Table 1: 20 km/h): the steepest grade whose road load, aero at that
   speed included, the envelope can hold: ``m·g·(f·cos α + sin α) = F_full(u) − ½ρC_DA·u²``
@@ -48,13 +48,13 @@ from formulations.planetary import (
     DualMotorPowertrain,
     SingleMotorPowertrain,
     coupling_torques,
+    mode_capacities_nm,
     single_mode_capacities_nm,
     wheel_torque_nm,
 )
 from formulations.transmission import adhesion_force_n, coupled_max_speed_kmh, grade_from_force, single_max_speed_kmh
 from formulations.units import kmh_to_ms, ms_to_kmh
 from formulations.vehicle import Vehicle, road_load_force_n
-from solvers.split import coupling_torque_capacity_nm
 
 Powertrain = DualMotorPowertrain | SingleMotorPowertrain
 
@@ -105,7 +105,7 @@ def carrier_capacity_nm(
     """Largest motor-side torque of each mode at each vehicle speed, N·m.
 
     Dual: shape (3, n_designs, n_speeds) in the order MG1, MG2, speed coupling (carrier torque;
-    eqs 1-4 and :func:`coupling_torque_capacity_nm`); 0 where a mode exceeds a motor's maximum
+    eqs. (1)–(4) and :func:`coupling_torque_capacity_nm`); 0 where a mode exceeds a motor's maximum
     speed. Single: shape (1, 1, n_speeds), the motor's envelope at the final-drive input.
 
     With ``prune`` the coupling capacity is only computed where it could beat both single modes:
@@ -122,22 +122,13 @@ def carrier_capacity_nm(
         return powertrain.motor.max_torque_nm(omega_c)[None]
     mg1, mg2 = powertrain.mg1, powertrain.mg2
     k, i1 = powertrain.column("k"), powertrain.column("i1")
-    cap = np.empty((3,) + v.shape)
-    cap[0], cap[1] = single_mode_capacities_nm(k, i1, omega_c, mg1, mg2)  # eqs (1)-(4) at the envelopes
-    need = np.ones(v.shape, dtype=bool)
+    need = None
     if prune:
         t1_peak, t2_peak = coupling_torques(k, i1, 1.0)  # eq. (6) per unit carrier torque
         bound = np.minimum(mg1.spec.max_torque_nm / t1_peak, mg2.spec.max_torque_nm / t2_peak)
-        need = np.maximum(cap[0], cap[1]) < bound
-    kk, ii1 = (np.broadcast_to(a, v.shape)[need] for a in (k, i1))
-    wc = omega_c[need]
-    dual = np.empty(wc.size)
-    rows = max(1, _CHUNK_ELEMENTS // coupling_points)
-    for start in range(0, wc.size, rows):
-        sl = slice(start, start + rows)
-        dual[sl] = coupling_torque_capacity_nm(mg1, mg2, kk[sl], ii1[sl], wc[sl], coupling_points)
-    cap[2] = 0.0
-    cap[2][need] = dual
+        single = single_mode_capacities_nm(k, i1, omega_c, mg1, mg2)
+        need = np.maximum(*single) < bound
+    cap = mode_capacities_nm(k, i1, omega_c, mg1, mg2, coupling_points, need, _CHUNK_ELEMENTS)
     return cap
 
 
@@ -165,7 +156,7 @@ def mode_name(powertrain: Powertrain, mode_index) -> str:
 
 def kinematic_max_speed_ms(vehicle: Vehicle, powertrain: Powertrain) -> np.ndarray:
     """Highest speed the powertrain can turn at, m/s (n_designs,): speed coupling with both
-    motors at their maximum speeds (eq. 5, the right side of 21), or the single motor's."""
+    motors at their maximum speeds (eq. (5), the right side of 21), or the single motor's."""
     if isinstance(powertrain, SingleMotorPowertrain):
         return np.array([kmh_to_ms(single_max_speed_kmh(vehicle, powertrain.motor.spec, powertrain.i0))])
     kmh = coupled_max_speed_kmh(powertrain.k, powertrain.i1, powertrain.i0, vehicle,

@@ -26,13 +26,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 from pymoo.algorithms.soo.nonconvex.pso import PSO, PSOFuzzyOutput
-from pymoo.core.callback import Callback
-from pymoo.core.problem import Problem
 from pymoo.optimize import minimize
 
+from formulations.design import PlanetaryDesign
 from formulations.errors import InputError
-from formulations.transmission import PlanetaryDesign, SearchBox, search_box
+from formulations.transmission import SearchBox, search_box
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective
+from solvers.pymoo_tools import BatchDesignProblem, ProgressCallback
 
 PAPER_POP_SIZE = 50  # section 3.3.2: "The population size is set as 50
 PAPER_N_GEN = 100  # and the number of iterations is set as 100"
@@ -47,33 +47,14 @@ class PsoFailure(RuntimeError):
     """The swarm found no feasible design (or a returned design fails re-evaluation)."""
 
 
-class DesignProblem(Problem):
-    """pymoo problem over (k, i1, i0) in ``box``: F = energy (kWh), G = the 4 constraint values."""
-
-    def __init__(self, objective: DesignObjective, box: SearchBox) -> None:
-        super().__init__(n_var=3, n_obj=1, n_ieq_constr=len(CONSTRAINT_NAMES), xl=box.lower, xu=box.upper,
-                         elementwise=False)
-        self.objective = objective
-
-    def _evaluate(self, x, out, *args, **kwargs):
-        values = self.objective.evaluate(x)
-        out["F"] = values.energy_kwh[:, None]
-        out["G"] = values.constraints
-
-
-class _History(Callback):
+class _History(ProgressCallback):
     """Best feasible energy per iteration (+ the design), and a tqdm bar when ``progress``."""
 
     def __init__(self, n_gen: int, progress: bool) -> None:
-        super().__init__()
+        super().__init__(n_gen, progress, "PSO", "it")
         self.rows: list[dict] = []
-        self.bar = None
-        if progress:
-            from tqdm.auto import tqdm
 
-            self.bar = tqdm(total=n_gen, desc="PSO", unit="it", leave=False)
-
-    def notify(self, algorithm):
+    def record(self, algorithm) -> dict | None:
         pop = algorithm.pop  # personal bests
         feas = pop.get("FEAS").ravel()
         f = pop.get("F").ravel()
@@ -88,14 +69,7 @@ class _History(Callback):
         particles = algorithm.particles.get("X") if algorithm.particles is not None else pop.get("X")
         row["swarm_spread"] = float(np.mean(np.std(particles, axis=0) / (algorithm.problem.xu - algorithm.problem.xl)))
         self.rows.append(row)
-        if self.bar is not None:
-            self.bar.update(1)
-            if feas.any():
-                self.bar.set_postfix(best_kwh=f"{row['best_energy_kwh']:.5f}")
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
+        return {"best_kwh": f"{row['best_energy_kwh']:.5f}"} if feas.any() else None
 
 
 @dataclass
@@ -147,7 +121,11 @@ def run_pso(
     if unknown:
         raise InputError(f"PSO: unknown option(s) {', '.join(sorted(unknown))}")
     algorithm = PSO(pop_size=pop_size, output=PSOFuzzyOutput(), **settings)  # LHS sampling: pymoo's default
-    problem = DesignProblem(objective, box)
+    def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values = objective.evaluate(x)
+        return values.energy_kwh[:, None], values.constraints
+
+    problem = BatchDesignProblem(evaluate, box.lower, box.upper, 1, len(CONSTRAINT_NAMES))
     history = _History(n_gen, progress)
     start = time.perf_counter()
     try:

@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from scipy.stats import qmc
 
 from formulations.cycle import DriveCycle
 from formulations.demand import wheel_demand
+from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, PlanetaryDesign
 from formulations.errors import InputError
 from formulations.motor import (
     MG1_SPEC,
@@ -34,17 +35,7 @@ from formulations.programs.ratios import (
 )
 from formulations.programs.split_problem import build_split_problem
 from formulations.strategy import RuleBasedStrategy
-from formulations.transmission import (
-    PAPER_OPTIMIZED_DESIGN,
-    PRIMARY_DESIGN,
-    PlanetaryDesign,
-    is_feasible,
-    max_mg1_ratio,
-    mg1_ratio,
-    mg2_ratio,
-    min_mg1_ratio,
-    search_box,
-)
+from formulations.transmission import is_feasible, max_mg1_ratio, mg1_ratio, mg2_ratio, min_mg1_ratio, search_box
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual
@@ -72,12 +63,10 @@ def reference_steps(cycles: Sequence[DriveCycle], vehicle: Vehicle, powertrain: 
                   ref_miss)
 
 
-
 def _design_bounds(vehicle: Vehicle, mg1, mg2) -> tuple[np.ndarray, np.ndarray]:
     """Variable bounds of (k, i1, i0): the PSO's search box (bounds only; the constraints are (19)-(21))."""
     box = search_box(vehicle, mg1.spec, mg2.spec)
     return np.asarray(box.lower, dtype=float), np.asarray(box.upper, dtype=float)
-
 
 
 # --------------------------------------------------------------------------- solving
@@ -125,8 +114,6 @@ def ratio_program(
     steps = reference_steps(cycle_list, vehicle, ref_pt, strategy)
     return build_ratio_program(steps, cycle_list, vehicle, mg1, mg2, _design_bounds(vehicle, mg1, mg2), reference,
                                strategy, ipopt_options)
-
-
 
 
 def initial_guess(program: RatioProgram, design) -> np.ndarray:
@@ -186,7 +173,6 @@ class StartResult:
         return float(mg1_ratio(k, i0)), float(mg2_ratio(k, i1, i0))
 
 
-
 @dataclass
 class DesignEnergy:
     """A design's NLP objective (inner problem at the fixed design) and its simulated energies."""
@@ -201,7 +187,6 @@ class DesignEnergy:
     missed_wheel_kwh: float = 0.0  # wheel energy asked for but not delivered, summed over the cycles
 
 
-
 @dataclass
 class RatioResult:
     """The multi-start NLP: the best design (None if no start converged to a feasible point), its
@@ -214,6 +199,28 @@ class RatioResult:
     reference: PlanetaryDesign
     program_text: str
 
+    def as_dict(self) -> dict:
+        """JSON-ready summary: best design and energies, every start, the comparison designs.
+
+        Returns
+        -------
+        dict
+            ``best`` (None when no start converged to a feasible design that keeps the trace),
+            ``starts``, ``comparisons``, ``cycles``, ``reference``, ``program``.
+        """
+        def energy(d: DesignEnergy | None) -> dict | None:
+            if d is None:
+                return None
+            out = asdict(d)
+            out["design"] = d.design.as_dict()
+            return out
+
+        starts = [{**asdict(r), "total_ratios": list(r.total_ratios)} for r in self.starts]
+        for r in starts:
+            r.pop("wall_s", None)  # results.json holds no wall-clock times
+        return {"best": energy(self.best), "starts": starts,
+                "comparisons": {name: energy(d) for name, d in self.comparisons.items()},
+                "cycles": list(self.cycles), "reference": self.reference.as_dict(), "program": self.program_text}
 
 
 def _solve_once(program: RatioProgram, x0: np.ndarray, lbx=None, ubx=None) -> tuple[np.ndarray, dict, float]:
@@ -222,7 +229,6 @@ def _solve_once(program: RatioProgram, x0: np.ndarray, lbx=None, ubx=None) -> tu
                          lbg=program.lbg, ubg=program.ubg)
     stats = program.solver.stats()
     return np.asarray(out["x"]).ravel(), stats, time.perf_counter() - start
-
 
 
 def nlp_energy_at(program: RatioProgram, design: PlanetaryDesign) -> tuple[float, str]:
@@ -234,10 +240,8 @@ def nlp_energy_at(program: RatioProgram, design: PlanetaryDesign) -> tuple[float
     return _objective(program, x), str(stats["return_status"])
 
 
-
 def _objective(program: RatioProgram, x: np.ndarray) -> float:
     return float(program.objective_fn(x))
-
 
 
 @dataclass(frozen=True)
@@ -250,7 +254,6 @@ class Simulated:
     miss_steps: np.ndarray  # trace-miss steps, summed over the cycles
     new_misses: np.ndarray  # trace-miss steps the reference design delivered
     missed_wheel_kwh: np.ndarray  # wheel energy not delivered
-
 
 
 def simulate_designs(program: RatioProgram, designs: Sequence[Sequence[float]]) -> Simulated:
@@ -277,7 +280,6 @@ def simulate_designs(program: RatioProgram, designs: Sequence[Sequence[float]]) 
     return Simulated(dc, soc, per_cycle, steps, new, missed)
 
 
-
 def starting_designs(vehicle: Vehicle, mg1, mg2, n: int, seed: int) -> np.ndarray:
     """``n`` Latin-hypercube starts (seeded): k and i1 over the box, i0 from the MG1-mode ratio
     ``i0·(1+k)`` drawn inside the (19)-(20) interval (then clipped to the box), so (19)-(20) hold at
@@ -289,7 +291,6 @@ def starting_designs(vehicle: Vehicle, mg1, mg2, n: int, seed: int) -> np.ndarra
     r_lo, r_hi = min_mg1_ratio(vehicle, mg1.spec), max_mg1_ratio(vehicle, mg1.spec)
     i0 = np.clip((r_lo + u[:, 2] * (r_hi - r_lo)) / (1 + k), lo[2], hi[2])
     return np.column_stack([k, i1, i0])
-
 
 
 def solve_ratio_program(program: RatioProgram, n_starts: int = 6, seed: int = 0,
@@ -324,14 +325,12 @@ def solve_ratio_program(program: RatioProgram, n_starts: int = 6, seed: int = 0,
     return RatioResult(best, runs, comparisons, [c.name for c in program.cycles], program.reference, str(program))
 
 
-
 def _design_energy(program: RatioProgram, design: PlanetaryDesign, nlp: tuple | None = None) -> DesignEnergy:
     nlp_kwh, status = nlp if nlp is not None else nlp_energy_at(program, design)
     sim = simulate_designs(program, [[design.k, design.i1, design.i0]])
     return DesignEnergy(design, float(nlp_kwh), status, float(sim.dc_kwh[0]), float(sim.soc_kwh[0]),
                         {name: float(e[0]) for name, e in sim.per_cycle_kwh.items()}, int(sim.miss_steps[0]),
                         float(sim.missed_wheel_kwh[0]))
-
 
 
 def optimise_ratios(cycles: Sequence[str | DriveCycle] = DEFAULT_CYCLES, n_starts: int = 6, seed: int = 0,

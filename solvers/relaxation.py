@@ -105,7 +105,7 @@ def mode_costs(cycle: DriveCycle, vehicle: Vehicle, powertrain: DualMotorPowertr
 
 def _split_gap_w(res: SimulationResult, powertrain: DualMotorPowertrain, wheel_omega_rad_s: np.ndarray) -> np.ndarray:
     """Certified gap (W) of the split the simulation used at its speed-coupling steps (0 elsewhere):
-    the step's split problem is rebuilt from the delivered motor torques (eq. 6) and the limits of
+    the step's split problem is rebuilt from the delivered motor torques (eq. (6)) and the limits of
     :func:`formulations.planetary.coupling_speed_bounds`."""
     gap = np.zeros(res.mode.shape)
     ind = res.mode == MODE_DUAL

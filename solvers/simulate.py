@@ -2,8 +2,8 @@
 
 From the cycle's interval kinematics (DESIGN §2) the wheels ask for a torque and a speed; the
 powertrain turns them into motor operating points, the strategy picks a mode (and in speed
-coupling the split of eq. 26), the motor loss models give electrical power, and the battery
-model integrates SOC (eqs 24-25). Arrays carry a leading design axis: one call evaluates a whole
+coupling the split of eq. (26)), the motor loss models give electrical power, and the battery
+model integrates SOC (eqs. (24)–(25). Arrays carry a leading design axis: one call evaluates a whole
 PSO swarm, with no Python loop over designs or time steps (the battery's SOC is a vectorised
 fixed point, see :func:`formulations.battery.simulate_pack`).
 
@@ -34,13 +34,14 @@ from formulations.planetary import (
     carrier_torque_nm,
     mg1_mode,
     mg2_mode,
+    mode_capacities_nm,
     single_mode_capacities_nm,
     wheel_torque_nm,
 )
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle
-from solvers.split import build_split_problem, coupling_torque_capacity_nm, park_idle_sun, solve_split
+from solvers.split import build_split_problem, park_idle_sun, solve_split
 
 _CAPACITY_MARGIN = 1.0 - 1e-9  # keep a delivered torque strictly inside the sampled capacity
 # A step misses the trace when its shortfall exceeds this fraction of the cycle's largest |wheel demand|.
@@ -181,20 +182,16 @@ def simulate_dual(
     torque_c = carrier_torque_nm(demand.torque_nm[None, :], i0, eta)
     driving = torque_c > 0.0
 
-    # single modes: carrier-torque capacity (eqs 1-4 at the envelopes; 0 beyond a motor's maximum speed)
-    cap = np.zeros((3,) + shape)
-    cap[MODE_MG1], cap[MODE_MG2] = single_mode_capacities_nm(k, i1, omega_c, mg1, mg2)
-
+    # single modes' carrier-torque capacity (eqs. (1)–(4) at the envelopes; 0 beyond a motor's maximum speed) and
+    # speed coupling's, only where it can be chosen: preferred, or a single mode fails
+    single = single_mode_capacities_nm(k, i1, omega_c, mg1, mg2)
     preferred = np.broadcast_to(strategy.preferred_modes(ms_to_kmh(demand.speed_ms))[None, :], shape)
-    # speed coupling's capacity, only where it can be chosen: preferred, or a single mode fails
-    single_fails = driving & ~((cap[MODE_MG1] >= torque_c) | (cap[MODE_MG2] >= torque_c))
+    single_fails = driving & ~((single[0] >= torque_c) | (single[1] >= torque_c))
     need_dual = (preferred == MODE_DUAL) | single_fails
     if policy is not None:
         need_dual = need_dual | (policy.mode == MODE_DUAL)
     kk, ii1 = np.broadcast_to(k, shape), np.broadcast_to(i1, shape)
-    cap[MODE_DUAL][need_dual] = coupling_torque_capacity_nm(
-        mg1, mg2, kk[need_dual], ii1[need_dual], omega_c[need_dual], strategy.split_points
-    )
+    cap = mode_capacities_nm(k, i1, omega_c, mg1, mg2, strategy.split_points, need_dual)
     # a mode is feasible within its motors' speeds (capacity > 0) and, when driving, if it delivers the demand
     feasible = (cap > 0.0) & np.where(driving[None], cap >= torque_c[None], True)
 

@@ -1,4 +1,4 @@
-"""The speed split of eq. (26) in speed coupling: at each step pick ω_MG1 (ω_MG2 from eq. 5)
+"""The speed split of eq. (26) in speed coupling: at each step pick ω_MG1 (ω_MG2 from eq. (5))
 minimising the electrical power within the speed and torque limits.
 
 Torques are fixed by eq. (6), so ``T1·ω1 + T2·ω2 = T_c·ω_c`` whatever the split and minimising
@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from formulations.motor import MotorModel
-from formulations.planetary import carrier_torque_from_mg1, carrier_torque_from_mg2, coupling_mg2_speed
 from formulations.programs.split_problem import (  # noqa: F401 - re-exported: the problem lives in formulations
     SplitProblem,
     SplitSolution,
@@ -78,7 +76,7 @@ def golden_section(fun, a: np.ndarray, b: np.ndarray, xtol: float) -> np.ndarray
 
 
 def park_idle_sun(torque_mg1, lo, hi, omega_mg1):
-    """ω_MG1 with the sun parked where speed coupling carries no torque (``T_MG1 = 0``, so by eq. 6
+    """ω_MG1 with the sun parked where speed coupling carries no torque (``T_MG1 = 0``, so by eq. (6)
     ``T_MG2 = 0`` too and every split costs nothing): ω_MG1 = 0 if [lo, hi] allows it, else the
     nearest bound. Elsewhere ``omega_mg1`` unchanged. Arrays broadcast."""
     return np.where(torque_mg1 == 0.0, np.clip(0.0, lo, hi), omega_mg1)
@@ -98,17 +96,3 @@ def solve_split(problem: SplitProblem, method: str = "grid", **options) -> Split
     raise ValueError(f"unknown split method {method!r}; choose one of {', '.join(SPLIT_METHODS)}")
 
 
-def coupling_torque_capacity_nm(mg1: MotorModel, mg2: MotorModel, k, i1, omega_c, n_points: int = 61) -> np.ndarray:
-    """Largest carrier torque speed coupling can deliver at ``omega_c`` (any sign of torque), N·m.
-
-    ``max over ω1 of min((1+k)·T1_max(ω1), i1·(1+k)/k·T2_max(ω2(ω1)))`` on a grid of ω1 over
-    MG1's speed range (a feasible point, so a lower bound of the true capacity); 0 where no ω1
-    keeps both motors within their maximum speeds. Arrays (n,).
-    """
-    k, i1, omega_c = (np.asarray(a, dtype=float).ravel() for a in np.broadcast_arrays(k, i1, omega_c))
-    w1 = mg1.spec.max_speed_rad_s * np.linspace(-1.0, 1.0, n_points)[None, :]
-    w2 = coupling_mg2_speed(k[:, None], i1[:, None], omega_c[:, None], w1)
-    kc, i1c = k[:, None], i1[:, None]
-    cap = np.minimum(carrier_torque_from_mg1(kc, mg1.max_torque_nm(w1)),
-                     carrier_torque_from_mg2(kc, i1c, mg2.max_torque_nm(w2)))
-    return cap.max(axis=1)

@@ -20,8 +20,8 @@ import numpy as np
 import pandas as pd
 
 from formulations.cycle import DriveCycle
+from formulations.design import PlanetaryDesign
 from formulations.errors import InputError
-from formulations.transmission import PlanetaryDesign
 from iotools.config import (
     Config,
     build_battery,

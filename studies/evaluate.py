@@ -11,10 +11,10 @@ from __future__ import annotations
 import argparse
 import json
 
+from formulations.design import PlanetaryDesign
 from formulations.motor import MOTOR_MODELS
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
 from formulations.strategy import SPLIT_METHODS
-from formulations.transmission import PlanetaryDesign
 from iotools.config import build_battery, build_design, build_motor, build_strategy, build_vehicle, load_config
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual, simulate_single

@@ -33,11 +33,10 @@ import numpy as np
 import pandas as pd
 
 from formulations.cycle_statistics import band_speeds_kmh
+from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.motor import torque_at_power_nm
 from formulations.programs.sizing import solve_mg1_torque
 from formulations.transmission import (
-    PAPER_OPTIMIZED_DESIGN,
-    PRIMARY_DESIGN,
     mg1_max_grade_pct,
     mg1_min_torque_nm,
     mg1_ratio,
@@ -108,7 +107,7 @@ def run(ctx: StudyContext) -> StudyResult:
     mg2_peak_inputs_paper = {e.name: paper_stats[e.name]["max_power_kw"] for e in suburban}
     zibo_urban = ours_stats.get("Zibo_urban")
 
-    # --- speeds (eq. 13) and MG1 torque (eq. 14)
+    # --- speeds (eq. (13)) and MG1 torque (eq. (14))
     mg1_speed_kmh, mg1_cycles = representative_speed_kmh(urban, MG1_SPEED_BAND_KMH)
     mg2_speed_kmh, mg2_cycles = representative_speed_kmh(suburban, MG2_SPEED_BAND_KMH)
     mg1 = _motor_block("mg1", mg1_speed_kmh, MG1_SPEED_BAND_KMH, mg1_cycles, ratios, vehicle, t6["mg1"])
@@ -272,7 +271,8 @@ def table6(mg1: dict, mg2: dict, battery, paper: dict, notes: dict[str, str], cl
                        ("i1", "Fixed gear ratio, i1")):
         add(label, "-", t6[key], None, None,
             "the paper's PSO result, used for the rows above; our PSO's value: Table 5 (studies.transmission_pso)")
-    add("Battery capacity", "Ah", t6["battery_capacity_ah"], battery.capacity_ah, None, "eqs (11)-(12), studies.sizing")
+    add("Battery capacity", "Ah", t6["battery_capacity_ah"], battery.capacity_ah, None,
+        "eqs. (11)–(12), studies.sizing")
     add("Rated voltage of battery", "V", t6["battery_voltage_v"], battery.pack_voltage_v, None,
         "U of eq. (12), the configured pack voltage (the paper: 98 cells x 3.7 V, rounded, section 3.1.2)")
     for row in rows:

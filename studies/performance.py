@@ -26,8 +26,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
-from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, mg1_max_grade_pct
+from formulations.transmission import mg1_max_grade_pct
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
 from solvers.forward import PIDriver, compare_with_backward

@@ -2,7 +2,7 @@
 optimum? (DESIGN §4.)
 
 (a) Design level: the PSO's best (k, i1, i0) against an exhaustive grid of the same box under the same
-    objective (rule-based strategy + optimal split, eq. 17 over the objective's cycles, constraints
+    objective (rule-based strategy + optimal split, eq. (17) over the objective's cycles, constraints
     (19)-(21) and the trace): ``design_gap_pct = 100·(E_pso − E_grid)/E_grid`` (negative when the PSO,
     which is not tied to grid points, finds a better design than the grid), and the parameters side
     by side. The grid is :func:`solvers.grid.run_refined_grid`: a coarse grid over the whole box, then
@@ -34,10 +34,12 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from formulations.design import PlanetaryDesign
 from formulations.planetary import DualMotorPowertrain
-from formulations.transmission import PlanetaryDesign, mg1_ratio, mg2_ratio
+from formulations.transmission import mg1_ratio, mg2_ratio
 from formulations.units import J_PER_KWH
-from solvers.dp import DEFAULT_SHORTFALL_PENALTY, TransitionCosts, joint_lower_bound, resimulate, solve_dp
+from solvers.dp import DEFAULT_SHORTFALL_PENALTY, TransitionCosts, resimulate, solve_dp
+from solvers.dp_bounds import joint_lower_bound
 from solvers.grid import run_refined_grid
 from solvers.objective import DesignObjective, objective_cycles, resolve_cycle_name
 from solvers.pso import PsoResult, run_pso
@@ -207,7 +209,7 @@ def run(ctx: StudyContext) -> StudyResult:
             "paper_cycles": ["China_CITY", "Zibo_suburban", "UDDS"],
             "measure": objective.measure,
             "energy_note": "pso/grid energy_kwh: DC-bus energy of the rule-based strategy summed over the cycles "
-                           "(eq. 17); rule/dp energies: DC-bus energy incl. the DP's transition costs",
+                           "(eq. (17)); rule/dp energies: DC-bus energy incl. the DP's transition costs",
             "excused_steps": dict(zip(objective.cycle_names, objective.excused_steps.tolist(), strict=True)),
         },
         "dp_settings": {"n_speeds": s.dp_speeds, "transition_costs": costs.__dict__.copy(),
@@ -238,7 +240,7 @@ def _table(r: dict, grid_best: PlanetaryDesign) -> pd.DataFrame:
                      "gap_pct": None, "unit": "-", "note": "candidate: PSO; reference: grid optimum"})
     rows.append({"level": "design", "item": "energy", "cycle": "+".join(r["objective"]["cycles"]),
                  "candidate": pso["energy_kwh"], "reference": grid["energy_kwh"], "gap_pct": r["design_gap_pct"],
-                 "unit": "kWh", "note": "rule-based + optimal split, DC-bus energy (eq. 17)"})
+                 "unit": "kWh", "note": "rule-based + optimal split, DC-bus energy (eq. (17))"})
     for name, c in r["per_cycle"].items():
         rows.append({"level": "control", "item": "energy", "cycle": name, "candidate": c["rule_energy_kwh"],
                      "reference": c["dp_energy_kwh"], "gap_pct": c["control_gap_pct"], "unit": "kWh",

@@ -1,4 +1,4 @@
-"""Section 3.1: demand power (eqs 7-10) and battery (eqs 11-12), closed forms beside the CVXPY
+"""Section 3.1: demand power (eqs. (7)–(10) and battery (eqs. (11)–(12), closed forms beside the CVXPY
 programs and the paper's numbers; Table 1 (the vehicle) ours vs paper.
 
 Inputs come from the configuration: the vehicle and its targets, the baseline motor and final drive
@@ -6,7 +6,7 @@ Inputs come from the configuration: the vehicle and its targets, the baseline mo
 ``n_series``). The paper's rounding steps and ζ_SOC are the module constants below.
 
 results.json ``sizing``: ``p_max1_kw``, ``p_max2_kw`` (the most demanding acceleration target),
-``p_max3_kw``, ``p_max_kw`` (after rounding up to 10 kW), ``battery_energy_kwh`` (W_1 of eq. 11),
+``p_max3_kw``, ``p_max_kw`` (after rounding up to 10 kW), ``battery_energy_kwh`` (W_1 of eq. (11)),
 ``battery_capacity_required_ah``, ``battery_capacity_ah`` (rounded up to 5 Ah), ``pack_voltage_v``;
 extra keys: the program optima, the binding requirement and the paper's values.
 """
@@ -29,7 +29,7 @@ SOC_WINDOW = 0.9  # zeta_SOC of eq. (12)
 
 
 def battery_sizing(ctx: StudyContext) -> BatterySizing:
-    """Eqs (11)-(12) for the configured vehicle with U = the configured pack voltage (the paper's 360 V by
+    """Eqs. (11)-(12) for the configured vehicle with U = the configured pack voltage (the paper's 360 V by
     default), rounded up to 5 Ah as the paper does."""
     pack_voltage_v = float(ctx.config.get("battery", "nominal_voltage_v"))
     return size_battery(ctx.vehicle, pack_voltage_v, SOC_WINDOW, rounding_ah=CAPACITY_ROUNDING_AH)

@@ -8,8 +8,8 @@ results.json ``transmission``:
 
 * ``primary`` (the paper's 2.6, 1.9, 3.7), ``paper_optimized`` (its 2.4, 1.8, 4.1) and
   ``optimized`` (our PSO's best), each with ``k``, ``i1``, ``i0``,
-  ``max_speed_kmh`` (speed coupling, both motors at maximum speed: eq. 5 / the right side of 21),
-  ``max_grade_pct`` (MG1 mode at MG1's peak torque: eqs 2 and 19) and ``nedc_energy_kwh``
+  ``max_speed_kmh`` (speed coupling, both motors at maximum speed: eq. (5) / the right side of 21),
+  ``max_grade_pct`` (MG1 mode at MG1's peak torque: eqs. (2) and 19) and ``nedc_energy_kwh``
   (simulated, ΔSOC × nominal pack energy);
 * ``ratio_bounds``: eq. (15) for the single-motor baseline and the (19)-(20)
   interval of ``i0·(1+k)`` for MG1, each from the closed form and from the two LPs of
@@ -23,14 +23,12 @@ from __future__ import annotations
 
 import pandas as pd
 
+from formulations.design import K_BOUNDS, PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, PlanetaryDesign
 from formulations.motor import MotorSpec
 from formulations.planetary import DualMotorPowertrain
 from formulations.programs.sizing import solve_mg1_ratio_interval, solve_ratio_interval
 from formulations.transmission import (
-    K_BOUNDS,
-    PAPER_OPTIMIZED_DESIGN,
-    PRIMARY_DESIGN,
-    PlanetaryDesign,
+    PAPER_KMH_PER_RPM_M,
     constraint_values,
     coupled_max_speed_kmh,
     is_feasible,
@@ -43,6 +41,7 @@ from formulations.transmission import (
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
 from iotools.paths import paper_values
+from solvers.ratios import DEFAULT_CYCLES, optimise_ratios
 from solvers.simulate import simulate_dual
 from studies.common import StudyContext, StudyResult, pct_diff
 from studies.pso_vs_dp import run_paper_pso
@@ -65,7 +64,9 @@ def design_row(design: PlanetaryDesign, vehicle: Vehicle, mg1: MotorSpec, mg2: M
         "k": design.k,
         "i1": design.i1,
         "i0": design.i0,
-        "max_speed_kmh": float(coupled_max_speed_kmh(design.k, design.i1, design.i0, vehicle, mg1, mg2)),
+        # Table 5 as printed: with the paper's rounded 0.377 of eq. (13) (the constraints use the exact value)
+        "max_speed_kmh": float(coupled_max_speed_kmh(design.k, design.i1, design.i0, vehicle, mg1, mg2,
+                                                     PAPER_KMH_PER_RPM_M)),
         "max_grade_pct": float(mg1_max_grade_pct(design.k, design.i0, vehicle, mg1)),
         "nedc_energy_kwh": nedc_energy_kwh,
     }
@@ -114,18 +115,20 @@ def run(ctx: StudyContext) -> StudyResult:
     results["constraints"] = {name: constraint_row(d, vehicle, mg1, mg2) for name, d in designs.items()}
     results["paper"] = {k: t5[k] for k in ("primary", "optimized", "improvement_pct")}
     results["pso"] = pso.as_dict()
+    results["ratios_nlp"] = ratios_nlp(ctx)
 
     battery = ctx.battery
     notes = {
         "max_speed_kmh": f"speed coupling with both motors at their maximum speed ({mg1.max_speed_rpm:g}/"
         f"{mg2.max_speed_rpm:g} rpm), eq. (5)/(21); the paper's -5.6 % is 136/144 of its rounded values",
-        "max_grade_pct": f"MG1 mode at MG1's {mg1.max_torque_nm:g} N m through i0(1+k), without aero (as in eq. 19); "
+        "max_grade_pct": f"MG1 mode at MG1's {mg1.max_torque_nm:g} N m through i0(1+k), without aero (as in eq. (19)); "
         "the paper's 5.7 % is 37/35 of its rounded values",
         "nedc_energy_kwh": f"ΔSOC × {battery.nominal_voltage_v:g} V × {battery.capacity_ah:g} Ah from SOC "
         f"{ctx.config.get('battery', 'soc_init'):g}, rule-based modes with the optimal split; "
         "the paper prints its 7.1 % reduction as positive",
     }
-    tables = {"table5_transmission": table5(results, t5, notes), "pso_convergence": pso.history.copy()}
+    tables = {"table5_transmission": table5(results, t5, notes), "pso_convergence": pso.history.copy(),
+              "ratios_nlp": ratios_nlp_table(results["ratios_nlp"], results)}
     p, o = results["primary"], results["paper_optimized"]
     summary = [
         f"max speed {p['max_speed_kmh']:.1f}/{o['max_speed_kmh']:.1f} km/h (paper {t5['primary']['max_speed_kmh']}/"
@@ -134,7 +137,51 @@ def run(ctx: StudyContext) -> StudyResult:
         + f"k={ours.k:.3g}, i1={ours.i1:.3g}, i0={ours.i0:.3g} ({pso.energy_kwh:.4f} kWh over "
         f"{', '.join(pso.per_cycle_kwh)}; {pso.n_evals} evaluations in {pso.exec_time_s:.1f} s)"
     ]
+    nlp = results["ratios_nlp"]
+    if nlp.get("best"):
+        b = nlp["best"]
+        summary.append(
+            f"ratio NLP (eqs. (16)–(21), CasADi/IPOPT, {len(nlp['starts'])} starts on {' + '.join(nlp['cycles'])}): "
+            f"k={b['design']['k']:.3g}, i1={b['design']['i1']:.3g}, i0={b['design']['i0']:.3g}, "
+            f"{b['simulated_kwh']:.4f} kWh DC bus (primary {nlp['comparisons']['primary']['simulated_kwh']:.4f})"
+        )
+    else:
+        summary.append(f"ratio NLP: {nlp.get('note', 'no start converged to a feasible design')}")
     return StudyResult("transmission", results, tables, summary)
+
+
+def ratios_nlp(ctx: StudyContext) -> dict:
+    """The transmission design as the explicit CasADi NLP of eqs. (16)–(21) (:mod:`solvers.ratios`),
+    beside the PSO: multi-start IPOPT on NEDC + UDDS with the rule-based schedule of the primary design.
+
+    Parameters
+    ----------
+    ctx : StudyContext
+        Vehicle, motors and strategy of the run; ``--quick`` uses 2 starts instead of 6.
+
+    Returns
+    -------
+    dict
+        :meth:`solvers.ratios.RatioResult.as_dict`, plus ``motor_model`` (the parametric model the NLP used).
+    """
+    mg1, mg2 = ctx.motor("mg1"), ctx.motor("mg2")
+    if not (mg1.convex and mg2.convex and hasattr(mg1, "speed_polynomial")):
+        return {"best": None, "starts": [], "note": f"the NLP needs a parametric loss model; {mg1.model_name} is not"}
+    result = optimise_ratios(DEFAULT_CYCLES, n_starts=2 if ctx.quick else 6, seed=ctx.seed, vehicle=ctx.vehicle,
+                             mg1=mg1, mg2=mg2, strategy=ctx.strategy)
+    return {**result.as_dict(), "motor_model": mg1.model_name}
+
+
+def ratios_nlp_table(nlp: dict, results: dict) -> pd.DataFrame:
+    """One row per NLP start (its start, IPOPT status, answer and re-simulated energy) and the PSO's design."""
+    rows = [{"label": f"start {i}", "start_k": r["start"][0], "start_i1": r["start"][1], "start_i0": r["start"][2],
+             "status": r["status"], "k": r["design"][0], "i1": r["design"][1], "i0": r["design"][2],
+             "nlp_kwh": r["nlp_kwh"], "simulated_kwh": r["simulated_kwh"], "feasible": r["feasible"],
+             "trace_miss_steps": r["trace_miss_steps"]} for i, r in enumerate(nlp.get("starts", []))]
+    for name, d in (nlp.get("comparisons") or {}).items():
+        rows.append({"label": name, "status": d["nlp_status"], **d["design"], "nlp_kwh": d["nlp_kwh"],
+                     "simulated_kwh": d["simulated_kwh"], "trace_miss_steps": d["trace_miss_steps"]})
+    return pd.DataFrame(rows)
 
 
 def table5(results: dict, t5: dict, notes: dict[str, str]) -> pd.DataFrame:

@@ -2,10 +2,10 @@
 
 import pytest
 
+from formulations.design import PAPER_OPTIMIZED_DESIGN
 from formulations.errors import InputError
 from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 from formulations.strategy import RuleBasedStrategy
-from formulations.transmission import PAPER_OPTIMIZED_DESIGN
 from formulations.vehicle import Vehicle
 from iotools.config import (
     SCHEMA,

@@ -21,12 +21,12 @@ from solvers.dp import (
     TransitionCosts,
     dp_states,
     evaluate_dp,
-    per_step_bound_j,
     resimulate,
     solve_dp,
     trajectory_transitions,
     transition_cost_j,
 )
+from solvers.dp_bounds import per_step_bound_j
 from solvers.simulate import simulate_dual
 
 VEHICLE = Vehicle()

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from formulations.cycle import DriveCycle
+from formulations.design import PAPER_OPTIMIZED_DESIGN as D
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
 from formulations.planetary import DualMotorPowertrain
-from formulations.transmission import PAPER_OPTIMIZED_DESIGN as D
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
 from solvers.forward import PIDriver, compare_with_backward, simulate_forward

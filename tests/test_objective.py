@@ -5,9 +5,10 @@ import pytest
 from scipy.stats import spearmanr
 
 from formulations.cycle import DriveCycle
+from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
-from formulations.transmission import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, constraint_values, is_feasible, search_box
+from formulations.transmission import constraint_values, is_feasible, search_box
 from formulations.units import J_PER_KWH
 from iotools.cycles import load_cycle
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective, objective_cycles, resolve_cycle_name

@@ -4,16 +4,11 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.errors import InputError
 from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, make_motor
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
-from formulations.transmission import (
-    PAPER_OPTIMIZED_DESIGN,
-    PRIMARY_DESIGN,
-    adhesion_force_n,
-    grade_from_force,
-    mg1_max_grade_pct,
-)
+from formulations.transmission import adhesion_force_n, grade_from_force, mg1_max_grade_pct
 from formulations.units import kmh_to_ms
 from formulations.vehicle import Vehicle, road_load_force_n
 from solvers.performance import (

@@ -11,9 +11,10 @@ import casadi
 import numpy as np
 import pytest
 
+from formulations.design import PRIMARY_DESIGN
 from formulations.errors import InputError
 from formulations.motor import MG1_SPEC, MG2_SPEC, envelope_constraint_values, evaluate_polynomial, make_motor
-from formulations.transmission import PRIMARY_DESIGN, constraint_values, is_feasible
+from formulations.transmission import constraint_values, is_feasible
 from formulations.vehicle import Vehicle
 from solvers import ratios as solver_ratios
 

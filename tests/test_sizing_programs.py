@@ -9,17 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.motor import BASELINE_SPEC, MG1_SPEC
 from formulations.programs import sizing as prog
-from formulations.transmission import (
-    PAPER_OPTIMIZED_DESIGN,
-    PRIMARY_DESIGN,
-    max_mg1_ratio,
-    mg1_min_torque_nm,
-    mg1_ratio,
-    min_mg1_ratio,
-    ratio_bounds,
-)
+from formulations.transmission import max_mg1_ratio, mg1_min_torque_nm, mg1_ratio, min_mg1_ratio, ratio_bounds
 from formulations.vehicle import Vehicle, round_up, size_battery, size_power
 
 V = Vehicle()

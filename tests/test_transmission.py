@@ -3,16 +3,9 @@
 import numpy as np
 import pytest
 
+from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, PlanetaryDesign
 from formulations.errors import InputError
-from formulations.transmission import (
-    PAPER_OPTIMIZED_DESIGN,
-    PRIMARY_DESIGN,
-    PlanetaryDesign,
-    constraint_values,
-    coupled_max_speed_kmh,
-    is_feasible,
-    mg1_max_grade_pct,
-)
+from formulations.transmission import constraint_values, coupled_max_speed_kmh, is_feasible, mg1_max_grade_pct
 from formulations.vehicle import Vehicle
 
 V = Vehicle()

@@ -4,7 +4,7 @@ the PSO (section 3.3.2).
 Program (:func:`build_ratio_program`; ``print(program)`` shows it)::
 
     min   Σ_cycles Σ_t dt_t·(P_MG1,t + P_MG2,t) / 3.6e6              [kWh, DC bus; eq. (17) with the loss model]
-    over  X = [k, i1, i0] (eq. 16); per speed-coupling step the split x1 = ω_MG1/ω_b1 (and epigraph s1, s2 of
+    over  X = [k, i1, i0] (eq. (16)); per speed-coupling step the split x1 = ω_MG1/ω_b1 (and epigraph s1, s2 of
           |x1|, |x2|); per regenerating step the regenerated share β ∈ [0, 1] of the braking torque
     s.t.  (19)-(21): transmission.constraint_values(k, i1, i0) ≤ −margin   (one definition with the PSO)
           1.5 ≤ k ≤ 4 (K_BOUNDS); i1, i0 within the PSO's search box (solvers.objective.search_box)
@@ -29,7 +29,7 @@ that differ from the simulator, stated so the two energies are read correctly:
 * steps where the reference misses the trace are dropped (counted in ``dropped_steps``);
 * at β → 0 the polynomial keeps its spin loss, while the simulator switches the motor off.
 
-A property of the problem that the NLP makes visible: with the final drive, eqs (1)-(6) depend on
+A property of the problem that the NLP makes visible: with the final drive, eqs. (1)–(6) depend on
 (k, i1, i0) only through the MG1-mode ratio ``R1 = i0·(1+k)`` and the MG2-mode ratio
 ``R2 = i0·i1·(1+k)/k`` (T_MG1 = T_c·i0/R1, T_MG2 = T_c·i0/R2 and eq. (5) reads
 ``ω_MG2 = (R2/R1)·(R1·ω_wheel − ω_MG1)``), and so do (19)-(21). The optimum is therefore a curve in
@@ -54,6 +54,7 @@ import casadi
 import numpy as np
 
 from formulations.cycle import DriveCycle
+from formulations.design import K_BOUNDS, PlanetaryDesign
 from formulations.errors import InputError
 from formulations.motor import (
     ParametricMotor,
@@ -70,11 +71,7 @@ from formulations.planetary import (
     mg2_mode,
 )
 from formulations.strategy import RuleBasedStrategy
-from formulations.transmission import (
-    K_BOUNDS,
-    PlanetaryDesign,
-    constraint_values,
-)
+from formulations.transmission import constraint_values
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 
@@ -190,7 +187,7 @@ def build_ratio_program(
         beta[regen_idx.tolist()] = beta_var
     omega_c = casadi.DM(st.wheel_omega_rad_s) * i0
     torque_c = casadi.DM(st.torque_per_i0) * beta / i0
-    sign_t = np.sign(st.torque_per_i0)  # the sign of every motor torque in the step (eqs 2, 4, 6)
+    sign_t = np.sign(st.torque_per_i0)  # the sign of every motor torque in the step (eqs. (2), (4), (6))
     wb1, wb2 = mg1.spec.corner_speed_rad_s, mg2.spec.corner_speed_rad_s
 
     power = casadi.SX.zeros(n)

@@ -8,13 +8,13 @@ The requirement coefficients come from the same functions as the closed forms
 (:mod:`formulations.vehicle`, :mod:`formulations.transmission`), so the programs and the closed
 forms state each requirement once and must agree (tests: to 1e-6 relative):
 
-* eq. (10) over eqs (7)-(9): ``min P  s.t.  P ≥ P_req,i`` for every target (top speed, each
+* eq. (10) over eqs. (7)–(9): ``min P  s.t.  P ≥ P_req,i`` for every target (top speed, each
   acceleration target, grade); optimum = ``max_i P_req,i`` before rounding;
 * eq. (12) over eq. (11): ``min C  s.t.  U·C·ζ_SOC/1000 ≥ W_1`` (C in Ah, W_1 in kWh);
 * eq. (14): ``min T_MG1  s.t.  T_MG1·i_MGX·η_t/r ≥ F_climb`` (F_climb = eq. (14)'s bracket);
 * eq. (15): two LPs, min and max of ``Σi`` subject to the grade bound
   ``T_max·Σi·η_t/r ≥ m·g·(f·cos α + sin α)`` and the top-speed bound ``u(n_max, Σi) ≥ u_max``
-  (eq. 13 kinematics, written linearly as ``Σi·u_max ≤ n_max·0.377·r``);
+  (eq. (13) kinematics, written linearly as ``Σi·u_max ≤ n_max·0.377·r``);
 * (19)-(20): the same two LPs for ``i0·(1+k)`` with MG1's peak torque, grade below and adhesion
   ``F_Z·φ`` above.
 
@@ -103,9 +103,9 @@ def _named(constraint: cp.Constraint, name: str) -> cp.Constraint:
     return constraint
 
 
-# --------------------------------------------------------------------------- eqs (7)-(10)
+# --------------------------------------------------------------------------- eqs. (7)–(10)
 def power_requirements_w(vehicle: Vehicle) -> dict[str, float]:
-    """Right-hand sides of eqs (7)-(9), W: top speed, each acceleration target, grade."""
+    """Right-hand sides of eqs. (7)–(9), W: top speed, each acceleration target, grade."""
     reqs = {"top_speed_eq7": p_max_top_speed_w(vehicle)}
     for speed_kmh, time_s in vehicle.accel_targets:
         reqs[f"accel_0_{speed_kmh:g}kmh_{time_s:g}s_eq8"] = p_max_acceleration_w(vehicle, speed_kmh, time_s)
@@ -129,10 +129,10 @@ def power_problem(vehicle: Vehicle, targets: list[str] | None = None) -> cp.Prob
 def solve_power(vehicle: Vehicle, targets: list[str] | None = None) -> ProgramSolution:
     """Minimum peak power of eq. (10), kW (before rounding)."""
     problem = power_problem(vehicle, targets)
-    return _solve(problem, "peak power (eq. 10)", problem.variables()[0], "kW")
+    return _solve(problem, "peak power (eq. (10))", problem.variables()[0], "kW")
 
 
-# --------------------------------------------------------------------------- eqs (11)-(12)
+# --------------------------------------------------------------------------- eqs. (11)–(12)
 def battery_problem(vehicle: Vehicle, pack_voltage_v: float = 360.0, soc_window: float = 0.9) -> cp.Problem:
     """Eq. (12): ``min C [Ah]  s.t.  W_act = U·C·ζ_SOC/1000 ≥ W_1 [kWh]`` with W_1 from eq. (11).
 
@@ -154,7 +154,7 @@ def solve_battery(vehicle: Vehicle, pack_voltage_v: float = 360.0, soc_window: f
     """Minimum battery capacity of eq. (12), Ah (before rounding)."""
     problem = battery_problem(vehicle, pack_voltage_v, soc_window)
     capacity = next(v for v in problem.variables() if v.name() == "capacity_ah")
-    return _solve(problem, "battery capacity (eq. 12)", capacity, "Ah")
+    return _solve(problem, "battery capacity (eq. (12))", capacity, "Ah")
 
 
 # --------------------------------------------------------------------------- eq. (14)
@@ -170,14 +170,14 @@ def mg1_torque_problem(vehicle: Vehicle, total_ratio: float) -> cp.Problem:
 def solve_mg1_torque(vehicle: Vehicle, total_ratio: float) -> ProgramSolution:
     """Minimum MG1 peak torque of eq. (14), N·m."""
     problem = mg1_torque_problem(vehicle, total_ratio)
-    return _solve(problem, "MG1 torque (eq. 14)", problem.variables()[0], "N·m")
+    return _solve(problem, "MG1 torque (eq. (14))", problem.variables()[0], "N·m")
 
 
 # --------------------------------------------------------------------------- eq. (15), (19)-(20)
 def ratio_problem(vehicle: Vehicle, max_torque_nm: float, max_speed_rpm: float, sense: str) -> cp.Problem:
     """Eq. (15): ``min`` (``sense="min"``) or ``max`` of the total ratio Σi subject to the grade
     bound (traction of ``max_torque_nm`` through Σi ≥ ``m·g·(f·cos α + sin α)``) and the top-speed
-    bound (eq. 13 at ``max_speed_rpm`` through Σi reaches ``u_max``)."""
+    bound (eq. (13) at ``max_speed_rpm`` through Σi reaches ``u_max``)."""
     ratio = cp.Variable(name="total_ratio", nonneg=True)
     force_per_ratio_n = _parameter("wheel_force_per_unit_ratio_n", max_torque_nm / _traction_per_torque(vehicle))
     grade_n = _parameter("grade_force_n", grade_force_n(vehicle))
@@ -219,7 +219,7 @@ def solve_ratio_interval(vehicle: Vehicle, max_torque_nm: float, max_speed_rpm: 
     bounds = []
     for sense in ("min", "max"):
         problem = ratio_problem(vehicle, max_torque_nm, max_speed_rpm, sense)
-        bounds.append(_solve(problem, f"total ratio {sense} (eq. 15)", problem.variables()[0], "-").value)
+        bounds.append(_solve(problem, f"total ratio {sense} (eq. (15))", problem.variables()[0], "-").value)
     return bounds[0], bounds[1]
 
 

@@ -4,7 +4,7 @@ For every speed-coupling step ``i`` of a batch (a :class:`solvers.split.SplitPro
 steps of a cycle, of any number of designs) the torques are fixed by eq. (6), so eq. (26)
 
     min over ω_MG1,i in [lo_i, hi_i]  of  P_loss,1(ω_MG1,i; T_MG1,i) + P_loss,2(ω_MG2,i; T_MG2,i),
-    ω_MG2,i = (i1/k)·((1+k)·ω_c,i − ω_MG1,i)                                      (eq. 5)
+    ω_MG2,i = (i1/k)·((1+k)·ω_c,i − ω_MG1,i)                                      (eq. (5))
 
 is separable: a program holds many steps at once, its objective the sum of the steps' losses (the
 mechanical part T1·ω1 + T2·ω2 = T_c·ω_c does not depend on the split). Two programs:
@@ -17,7 +17,7 @@ mechanical part T1·ω1 + T2·ω2 = T_c·ω_c does not depend on the split). Two
   bound is needed, and intervals that straddle 0 need no special case.
 * **CVXPY / Clarabel** (:func:`build_cvxpy_program`, :func:`solve_cvxpy`): the same convex program
   written with ``cp.abs`` (DCP: a non-negative combination of ``|x|, x², |x|³``), parametrised for
-  DPP (per-step loss coefficients, bounds and the affine map of eq. 5 are ``cp.Parameter``), so a
+  DPP (per-step loss coefficients, bounds and the affine map of eq. (5) are ``cp.Parameter``), so a
   re-solve for a new design or cycle re-uses the canonicalisation (see "Batches" below).
 
 Both build the loss from the one definition in :mod:`formulations.motor`: the per-step coefficients
@@ -178,7 +178,7 @@ class CasadiSplitProgram:
             "  min_x  Σ_i  P1(s1_i) + P2(s2_i)                          [kW]\n"
             "    P_m(s) = evaluate_polynomial(s, b0_m,i, b1_m,i, b2_m, b3_m)  (speed_polynomial, scaled)\n"
             "  s.t. lo_i ≤ x1_i ≤ hi_i                                   (x1 = ω_MG1/ω_b1)\n"
-            "       x2_i = coupling_mg2_speed(k_i, i1_i, ω_c,i, ω_b1·x1_i)/ω_b2   (eq. 5)\n"
+            "       x2_i = coupling_mg2_speed(k_i, i1_i, ω_c,i, ω_b1·x1_i)/ω_b2   (eq. (5))\n"
             "       s1_i ≥ ±x1_i,  s2_i ≥ ±x2_i                          (exact |x|: loss increasing in |x|)\n"
             f"  variables {self.nlp['x'].numel()}, parameters {self.nlp['p'].numel()}, "
             f"constraints {self.nlp['g'].numel()}\n"
@@ -249,7 +249,7 @@ class CvxpySplitProgram:
 
     def __str__(self) -> str:
         return (f"eq. (26) speed-split convex program (CVXPY, DPP={self.problem.is_dpp()}), {self.size} steps, "
-                f"x1 = ω_MG1/ω_b1, x2 = x2_offset + x2_slope·x1 (eq. 5), power in kW:\n{self.problem}")
+                f"x1 = ω_MG1/ω_b1, x2 = x2_offset + x2_slope·x1 (eq. (5)), power in kW:\n{self.problem}")
 
 
 @lru_cache(maxsize=16)

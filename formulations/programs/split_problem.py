@@ -1,7 +1,7 @@
 """The batched speed-split problem of eq. (26): every speed-coupling step of every design at once.
 
 At each step the torques are fixed by eq. (6) and ω_MG1 is free within the bounds that the speed
-and torque limits give (eq. 26, :func:`formulations.planetary.coupling_speed_bounds`); ω_MG2
+and torque limits give (eq. (26), :func:`formulations.planetary.coupling_speed_bounds`); ω_MG2
 follows from eq. (5). Since ``T1·ω1 + T2·ω2 = T_c·ω_c`` whatever the split, minimising electrical
 power is minimising ``P_loss,1(ω1) + P_loss,2(ω2(ω1))``. This module holds the problem object and
 the solution packaging only; solvers are in :mod:`solvers.split` (grid reference) and
@@ -27,7 +27,7 @@ class SplitProblem:
     k: np.ndarray
     i1: np.ndarray
     omega_c: np.ndarray  # carrier speed, rad/s
-    torque_mg1: np.ndarray  # N·m (eq. 6)
+    torque_mg1: np.ndarray  # N·m (eq. (6))
     torque_mg2: np.ndarray
     lo: np.ndarray  # bounds of ω_MG1, rad/s
     hi: np.ndarray
@@ -44,7 +44,7 @@ class SplitProblem:
                             self.feasible[index])
 
     def mg2_speed(self, omega_mg1):
-        """ω_MG2 for a given ω_MG1 (eq. 5); ``omega_mg1`` of shape (n,) or (n, m)."""
+        """ω_MG2 for a given ω_MG1 (eq. (5)); ``omega_mg1`` of shape (n,) or (n, m)."""
         return coupling_mg2_speed(_align(self.k, omega_mg1), _align(self.i1, omega_mg1),
                                   _align(self.omega_c, omega_mg1), omega_mg1)
 

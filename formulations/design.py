@@ -1,0 +1,50 @@
+"""The transmission design (k, i1, i0) of the planetary dual-motor car and the paper's named designs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from formulations.errors import InputError
+
+K_BOUNDS = (1.5, 4.0)  # structural range of the planetary characteristic parameter (section 3.3.1)
+
+
+
+def validate_design(k, i1, i0) -> None:
+    """Raise :class:`InputError` unless 1.5 ≤ k ≤ 4 and the ratios are positive and finite."""
+    k, i1, i0 = (np.asarray(x, dtype=float) for x in (k, i1, i0))
+    if not np.all(np.isfinite(k) & (k >= K_BOUNDS[0]) & (k <= K_BOUNDS[1])):
+        raise InputError(f"design: k must be in [{K_BOUNDS[0]}, {K_BOUNDS[1]}], got {k}")
+    for name, value in (("i1", i1), ("i0", i0)):
+        if not np.all(np.isfinite(value) & (value > 0)):
+            raise InputError(f"design: {name} must be a positive ratio, got {value}")
+
+
+
+@dataclass(frozen=True)
+class PlanetaryDesign:
+    """Transmission parameters of the dual-motor car: k (ring/sun), i1 (MG2 fixed gear), i0 (final)."""
+
+    k: float
+    i1: float
+    i0: float
+
+    def __post_init__(self) -> None:
+        validate_design(self.k, self.i1, self.i0)
+
+    def as_dict(self) -> dict[str, float]:
+        return {"k": self.k, "i1": self.i1, "i0": self.i0}
+
+
+
+PRIMARY_DESIGN = PlanetaryDesign(2.6, 1.9, 3.7)  # section 3.3.1, Table 5 "primary"
+
+
+
+PAPER_OPTIMIZED_DESIGN = PlanetaryDesign(2.4, 1.8, 4.1)  # Table 5 "optimized" / Table 6
+
+
+
+SINGLE_FINAL_DRIVE = 8.28  # Table 1 baseline

@@ -1,0 +1,69 @@
+"""What the PSO and the NSGA-II runs share on top of pymoo: a batch problem over (k, i1, i0) that
+hands the whole population to one objective call, and a progress callback (tqdm)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from pymoo.core.callback import Callback
+from pymoo.core.problem import Problem
+from tqdm.auto import tqdm
+
+
+class BatchDesignProblem(Problem):
+    """pymoo problem over (k, i1, i0) in a box, evaluated for the whole population at once.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(x)`` with ``x`` of shape (n, 3) returns ``(F, G)``: objectives (n, n_obj) and
+        inequality constraints (n, n_constr), ``G ≤ 0`` feasible.
+    lower, upper : ndarray
+        Box bounds of (k, i1, i0), shape (3,).
+    n_obj, n_constr : int
+        Numbers of objectives and of inequality constraints.
+    """
+
+    def __init__(self, evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], lower: np.ndarray,
+                 upper: np.ndarray, n_obj: int, n_constr: int) -> None:
+        super().__init__(n_var=3, n_obj=n_obj, n_ieq_constr=n_constr, xl=lower, xu=upper, elementwise=False)
+        self._evaluate_batch = evaluate
+
+    def _evaluate(self, x, out, *args, **kwargs):
+        out["F"], out["G"] = self._evaluate_batch(np.asarray(x, dtype=float))
+
+
+class ProgressCallback(Callback):
+    """A tqdm bar over the generations when ``progress``; subclasses add their own bookkeeping in
+    :meth:`record`.
+
+    Parameters
+    ----------
+    n_gen : int
+        Number of generations (the bar's total).
+    progress : bool
+        Show the bar.
+    desc, unit : str
+        The bar's label and unit.
+    """
+
+    def __init__(self, n_gen: int, progress: bool, desc: str, unit: str = "gen") -> None:
+        super().__init__()
+        self.bar = tqdm(total=n_gen, desc=desc, unit=unit, leave=False) if progress else None
+
+    def record(self, algorithm) -> dict | None:
+        """Bookkeeping of one generation; returns bar postfix values (or None)."""
+        return None
+
+    def notify(self, algorithm):
+        postfix = self.record(algorithm)
+        if self.bar is not None:
+            self.bar.update(1)
+            if postfix:
+                self.bar.set_postfix(postfix)
+
+    def close(self) -> None:
+        """Close the bar."""
+        if self.bar is not None:
+            self.bar.close()
