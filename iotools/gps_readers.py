@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import re
+import xml.parsers.expat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,8 +39,26 @@ DATE_FORMAT = "%m/%d/%Y"  # a separate ``Date`` column (the Rabat logs: M/D/Y)
 class LogRecords:
     """The usable records of a log, in time order.
 
-    ``time_s`` is seconds since the first record; ``where`` names each record's place in the source
-    (e.g. ``"line 17"``) for error messages. Positions or speed (or both) are present.
+    Positions or speed (or both) are present; all arrays have shape (n_records,).
+
+    Attributes
+    ----------
+    source : str
+        The file read.
+    time_s : ndarray
+        Time since the first record, s, strictly increasing (exact duplicate records are dropped).
+    where : tuple of str
+        Each record's place in the source (e.g. ``"line 17"``, ``"record 3"``), for error messages.
+    lat_deg, lon_deg : ndarray or None
+        Latitude and longitude, degrees (WGS 84); ``None`` when the log has no positions.
+    speed_kmh : ndarray or None
+        Logged speed, km/h; ``None`` when the log has no speed column.
+    speed_column : str
+        Name of the speed column used (``""`` if none).
+    start_time : str
+        Time stamp of the first record as written in the file.
+    notes : dict
+        What the reader repaired, e.g. ``dropped_duplicate_records``, ``dropped_date_glitch_rows``.
     """
 
     source: str
@@ -67,7 +86,28 @@ class LogRecords:
 
 
 def read_log(path: str | Path, *, date_glitches: str = "drop", speed_column: str | None = None) -> LogRecords:
-    """Read a GPX (``.gpx``), CSV (``.csv`` or ``.txt``) or barefoot JSON (``.json``) log."""
+    """Read a logged drive, choosing the reader by the file suffix.
+
+    Parameters
+    ----------
+    path : str or Path
+        A GPX (``.gpx``), CSV (``.csv`` or ``.txt``) or barefoot JSON (``.json``) log.
+    date_glitches : {"drop", "error"}
+        CSV logs only: what to do with rows whose separate ``Date`` does not parse (see
+        :func:`read_csv_log`).
+    speed_column : str, optional
+        CSV logs only: name of the speed column (km/h) to use instead of :data:`SPEED_COLUMNS`.
+
+    Returns
+    -------
+    LogRecords
+        The records in time order, time in s since the first record.
+
+    Raises
+    ------
+    InputError
+        If the file is missing, has an unknown suffix, or its reader rejects it.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: log file not found")
@@ -82,38 +122,41 @@ def read_log(path: str | Path, *, date_glitches: str = "drop", speed_column: str
 
 
 def read_gpx(path: str | Path) -> LogRecords:
-    """Track points (else route points) of a GPX file; every point needs a ``time``."""
-    import gpxpy
-    import gpxpy.gpx
+    """Read the track points (else the route points) of a GPX file.
 
+    Parameters
+    ----------
+    path : str or Path
+        The GPX file; every point needs numeric ``lat``/``lon`` attributes and a ``time`` element (UTC
+        when it carries no zone).
+
+    Returns
+    -------
+    LogRecords
+        Positions in degrees, time in s since the first point; ``where`` names the line and point.
+
+    Raises
+    ------
+    InputError
+        If the file is empty, not GPX, has no points, or a point lacks a valid position or time.
+    """
     path = Path(path)
     text = _read_text(path)
     if not text.strip():
         raise InputError(f"{path}: file is empty (expected a GPX document with track points)")
-    scanned = {tag: _scan_points(path, text, tag) for tag in ("trkpt", "rtept")}  # checks lat/lon per line
-    try:
-        gpx = gpxpy.parse(text)
-    except (gpxpy.gpx.GPXException, ValueError) as exc:  # GPXXMLSyntaxException is a GPXException
-        raise InputError(f"{path}: not a readable GPX file ({_one_line(exc)})") from None
-    points = [p for trk in gpx.tracks for seg in trk.segments for p in seg.points]
-    tag = "trkpt"
-    if not points:
-        points = [p for rte in gpx.routes for p in rte.points]
-        tag = "rtept"
-    if not points:
+    points = _gpx_points(path, text)
+    tag = "trkpt" if points["trkpt"] else "rtept"
+    found = points[tag]
+    if not found:
         raise InputError(f"{path}: no track points (<trkpt>) or route points (<rtept>) found")
-    scan = scanned[tag] if len(scanned[tag]) == len(points) else [(0, None)] * len(points)
-    where = tuple(f"line {line} (<{tag}> {i + 1})" if line else f"<{tag}> {i + 1}" for i, (line, _) in enumerate(scan))
-    lat = np.array([p.latitude for p in points], dtype=float)
-    lon = np.array([p.longitude for p in points], dtype=float)
-    stamps = np.empty(len(points))
-    for i, p in enumerate(points):
-        if p.time is None:
-            raw = scan[i][1]
-            what = "missing time stamp" if raw is None else f"unparseable time stamp {raw.strip()!r}"
-            raise InputError(f"{path}: {where[i]}, element 'time': {what}")
-        t = pd.Timestamp(p.time)
-        stamps[i] = (t.tz_localize("UTC") if t.tzinfo is None else t).timestamp()  # GPX times are UTC
+    where = tuple(f"line {line} (<{tag}> {i + 1})" for i, (line, _, _, _) in enumerate(found))
+    lat = np.array([pt[1] for pt in found], dtype=float)
+    lon = np.array([pt[2] for pt in found], dtype=float)
+    raw_times = [pt[3] for pt in found]
+    for i, raw in enumerate(raw_times):
+        if raw is None or not raw.strip():
+            raise InputError(f"{path}: {where[i]}, element 'time': missing time stamp")
+    stamps = _iso_stamps(path, [r.strip() for r in raw_times], where, "element 'time'", default_utc=True)
     return _finish(
         path,
         stamps,
@@ -123,37 +166,148 @@ def read_gpx(path: str | Path) -> LogRecords:
         lon=lon,
         lat_label="attribute 'lat'",
         lon_label="attribute 'lon'",
-        start_time=str(points[0].time),
+        start_time=raw_times[0].strip(),
     )
 
 
-def _scan_points(path: Path, text: str, tag: str) -> list[tuple[int, str | None]]:
-    """(line, raw time text or None) of each ``<tag>`` element in document order; its ``lat``/``lon`` attributes
-    must be numbers (checked here, where the line is known)."""
-    pattern = re.compile(rf"<(?:[\w.-]+:)?{tag}\b([^>]*?)(?:/>|>(.*?)</(?:[\w.-]+:)?{tag}\s*>)", re.DOTALL)
-    out = []
-    for m in pattern.finditer(text):
-        line = text.count("\n", 0, m.start()) + 1
-        for attr in ("lat", "lon"):
-            a = re.search(rf"\b{attr}\s*=\s*(['\"])(.*?)\1", m.group(1))
-            if a is None:
-                raise InputError(f"{path}: line {line} (<{tag}> {len(out) + 1}), attribute '{attr}': missing")
-            try:
-                float(a.group(2))
-            except ValueError:
-                raise InputError(
-                    f"{path}: line {line} (<{tag}> {len(out) + 1}), attribute '{attr}': not a number {a.group(2)!r}"
-                ) from None
-        tm = re.search(r"<(?:[\w.-]+:)?time\s*>(.*?)</", m.group(2) or "", re.DOTALL)
-        out.append((line, tm.group(1) if tm else None))
+MAX_XML_DEPTH = 256  # deeper nesting than any GPX needs is refused (bounded memory, no recursion anywhere)
+
+
+def _gpx_points(path: Path, text: str) -> dict[str, list[tuple[int, float, float, str | None]]]:
+    """Stream the document once with expat: (line, lat, lon, raw time or None) of every ``<trkpt>`` and
+    ``<rtept>`` in document order.
+
+    Written on expat directly (not gpxpy): one linear pass with the line of every point at hand, no
+    tree and no deep copies (gpxpy copies the tree and crashed the interpreter on deeply nested
+    ``<extensions>``), comments and CDATA ignored by the parser itself; expat fetches no external
+    entities and limits entity amplification.
+
+    Parameters
+    ----------
+    path : Path
+        The file, for messages.
+    text : str
+        Its content.
+
+    Returns
+    -------
+    dict
+        ``{"trkpt": [...], "rtept": [...]}``.
+
+    Raises
+    ------
+    InputError
+        Malformed XML, nesting deeper than :data:`MAX_XML_DEPTH`, or a point whose ``lat``/``lon`` is
+        missing or not a number (with its line).
+    """
+    out: dict[str, list] = {"trkpt": [], "rtept": []}
+    parser = xml.parsers.expat.ParserCreate()
+    state = {"depth": 0, "point": None, "in_time": False, "time": None}
+
+    def local(name: str) -> str:
+        return name.rsplit(":", 1)[-1]
+
+    def start(name, attrs):
+        state["depth"] += 1
+        if state["depth"] > MAX_XML_DEPTH:
+            raise InputError(f"{path}: line {parser.CurrentLineNumber}: XML nested deeper than {MAX_XML_DEPTH} "
+                             "elements (not a GPX track)")
+        tag = local(name)
+        if tag in out and state["point"] is None:
+            line = parser.CurrentLineNumber
+            values = []
+            for attr in ("lat", "lon"):
+                raw = attrs.get(attr)
+                if raw is None:
+                    raise InputError(f"{path}: line {line} (<{tag}> {len(out[tag]) + 1}), attribute '{attr}': missing")
+                try:
+                    values.append(float(raw))
+                except ValueError:
+                    raise InputError(
+                        f"{path}: line {line} (<{tag}> {len(out[tag]) + 1}), attribute '{attr}': not a number {raw!r}"
+                    ) from None
+            state["point"] = (tag, line, values[0], values[1], state["depth"])
+            state["time"] = None
+        elif tag == "time" and state["point"] is not None and state["depth"] == state["point"][4] + 1:
+            state["in_time"] = True
+            state["time"] = ""
+
+    def end(name):
+        point = state["point"]
+        if point is not None and state["depth"] == point[4] and local(name) == point[0]:
+            out[point[0]].append((point[1], point[2], point[3], state["time"]))
+            state["point"] = None
+        if state["in_time"] and local(name) == "time":
+            state["in_time"] = False
+        state["depth"] -= 1
+
+    def chars(data):
+        if state["in_time"]:
+            state["time"] += data
+
+    parser.StartElementHandler, parser.EndElementHandler, parser.CharacterDataHandler = start, end, chars
+    try:
+        parser.Parse(text, True)
+    except xml.parsers.expat.ExpatError as exc:
+        reason = xml.parsers.expat.ErrorString(exc.code)
+        raise InputError(f"{path}: not a readable GPX file (line {exc.lineno}: {reason})") from None
     return out
+
+
+def _iso_stamps(path: Path, raw: list[str], where: tuple[str, ...], label: str, default_utc: bool) -> np.ndarray:
+    """ISO 8601 time stamps -> POSIX seconds, vectorised; all with a zone or all without (zone-less ones
+    are UTC when ``default_utc``), else an error naming the first record that breaks the rule."""
+    for i, r in enumerate(raw):
+        if not _ISO_RE.match(r):
+            raise InputError(f"{path}: {where[i]}, {label}: unparseable time stamp {r!r} (expected ISO 8601)")
+    zoned = np.array([bool(_ZONE_RE.search(r)) for r in raw])
+    if zoned.any() and not zoned.all():
+        i = int(np.argmax(zoned != zoned[0]))
+        raise InputError(f"{path}: {where[i]}, {label}: time stamp {raw[i]!r} "
+                         f"{'has' if zoned[i] else 'lacks'} a time zone while {raw[0]!r} (the first) "
+                         f"{'has' if zoned[0] else 'lacks'} one: mixed zones are ambiguous")
+    try:
+        parsed = pd.to_datetime(pd.Series(raw), format="ISO8601", utc=bool(zoned[0]) or default_utc)
+    except (ValueError, TypeError, OverflowError):
+        for i, r in enumerate(raw):
+            try:
+                pd.Timestamp(r)
+            except (ValueError, TypeError, OverflowError):
+                raise InputError(f"{path}: {where[i]}, {label}: unparseable time stamp {r!r}") from None
+        raise InputError(f"{path}: {label}: unparseable time stamps") from None
+    if parsed.isna().any():
+        i = int(np.argmax(parsed.isna().to_numpy()))
+        raise InputError(f"{path}: {where[i]}, {label}: unparseable time stamp {raw[i]!r}")
+    epoch = pd.Timestamp(0, tz="UTC") if parsed.dt.tz is not None else pd.Timestamp(0)
+    return (parsed - epoch).dt.total_seconds().to_numpy(dtype=float)
+
+
+_ISO_RE = re.compile(r"^\d{4}-\d{2}-\d{2}([T ]\d{2}:\d{2}(:\d{2}(\.\d+)?)?)?(Z|[+-]\d\d:?\d\d)?$", re.IGNORECASE)
+_ZONE_RE = re.compile(r"(Z|[+-]\d\d:?\d\d)$", re.IGNORECASE)
 
 
 _POINT_RE = re.compile(r"^\s*POINT\s*\(\s*(\S+)\s+(\S+)\s*\)\s*$", re.IGNORECASE)
 
 
 def read_barefoot_json(path: str | Path) -> LogRecords:
-    """The barefoot test-trace JSON: a list of ``{"point": "POINT(lon lat)", "time": "...", ...}``."""
+    """Read a barefoot test-trace JSON file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A JSON list of records ``{"point": "POINT(lon lat)", "time": "...", ...}`` (WKT order: longitude
+        first, degrees; date-time strings, UTC when they carry no zone).
+
+    Returns
+    -------
+    LogRecords
+        Positions in degrees, time in s since the first record; ``where`` is ``"record N"``.
+
+    Raises
+    ------
+    InputError
+        If the file is not a JSON list of such records; the message names the record and the key.
+    """
     path = Path(path)
     text = _read_text(path)
     if not text.strip():
@@ -195,12 +349,33 @@ def read_barefoot_json(path: str | Path) -> LogRecords:
 
 
 def read_csv_log(path: str | Path, *, date_glitches: str = "drop", speed_column: str | None = None) -> LogRecords:
-    """A CSV log with a time column and lat/lon and/or a speed column (see the module docstring for the names).
+    """Read a CSV log with a time column and lat/lon and/or a speed column.
 
-    Time: a numeric column (seconds), a date-time column (ISO 8601 or similar), or separate ``Date``
-    (:data:`DATE_FORMAT`, M/D/Y) and ``Time`` (H:M:S) columns. With separate columns, rows whose ``Date`` does not
-    parse are logger glitches (the Rabat logs): ``date_glitches="drop"`` drops them (counted in ``notes``),
-    ``"error"`` rejects the file. ``speed_column`` picks the speed column by name (km/h) instead of the defaults.
+    Column names are matched case-insensitively against :data:`TIME_COLUMNS`, :data:`LAT_COLUMNS`,
+    :data:`LON_COLUMNS` and :data:`SPEED_COLUMNS` (in priority order). Time is a numeric column (s), a
+    date-time column (ISO 8601 or similar), or separate ``Date`` (:data:`DATE_FORMAT`, M/D/Y) and ``Time``
+    (H:M:S) columns. Blank lines are skipped.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV log.
+    date_glitches : {"drop", "error"}
+        With separate ``Date``/``Time`` columns, rows whose ``Date`` does not parse are logger glitches
+        (the Rabat logs): ``"drop"`` drops them (counted in ``notes``), ``"error"`` rejects the file.
+    speed_column : str, optional
+        Name of the speed column to use, taken as km/h, instead of the defaults of :data:`SPEED_COLUMNS`
+        (whose m/s columns are converted to km/h).
+
+    Returns
+    -------
+    LogRecords
+        Time in s since the first record; positions in degrees and/or speed in km/h.
+
+    Raises
+    ------
+    InputError
+        If a required column is missing or a value does not parse; the message names the line and column.
     """
     if date_glitches not in ("drop", "error"):
         raise InputError(f"date_glitches must be 'drop' or 'error', got {date_glitches!r}")
