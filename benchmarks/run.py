@@ -17,9 +17,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without install
 
 from formulations.demand import wheel_demand  # noqa: E402
-from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor  # noqa: E402
+from formulations.motor import MG1_SPEC, MG2_SPEC  # noqa: E402
 from formulations.planetary import DualMotorPowertrain  # noqa: E402
 from formulations.vehicle import Vehicle  # noqa: E402
+from iotools.components import make_motor  # noqa: E402
 from iotools.cycles import load_cycle  # noqa: E402
 from solvers.simulate import simulate_dual  # noqa: E402
 

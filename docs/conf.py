@@ -4,15 +4,16 @@ Build it with ``python -m sphinx -W --keep-going -b html docs build/docs`` (``pi
 
 The API reference is generated on every build: this file writes ``api/index.rst`` listing the
 packages of ``API_PACKAGES`` that exist in the checkout, and autosummary (recursive) writes one
-page per public module under ``api/``. Modules that are added, moved or removed therefore show up
-(or disappear) without editing the docs; ``docs/api/`` is generated and not under version control.
+page per public module under ``api/`` (the pages of modules that no longer exist are deleted).
+Modules that are added, moved or removed therefore show up (or disappear) without editing the
+docs; ``docs/api/`` is generated and not under version control.
 """
 
 from __future__ import annotations
 
 import logging
 import os
-import shutil
+import re
 import sys
 from pathlib import Path
 
@@ -23,7 +24,7 @@ DOCS = Path(__file__).resolve().parent
 ROOT = Path(os.environ.get("DUALMOTOR_ROOT", DOCS.parent)).resolve()
 sys.path.insert(0, str(ROOT))
 
-# Packages in data-flow order; those not (yet) in the checkout are skipped.
+# Packages in dependency order; those not (yet) in the checkout are skipped.
 API_PACKAGES_WANTED = ["formulations", "iotools", "solvers", "studies", "report"]
 API_PACKAGES = [name for name in API_PACKAGES_WANTED if (ROOT / name / "__init__.py").is_file()]
 
@@ -71,12 +72,41 @@ html_title = "dualmotor-study"
 html_static_path: list[str] = []
 
 
+def _public_modules(package: str) -> set[str]:
+    """``package`` and its public submodules, recursively: the pages autosummary writes for it.
+
+    Read from the files (nothing is imported): a name starting with ``_`` is private, a folder is
+    a subpackage when it has an ``__init__.py``.
+    """
+    names = set()
+
+    def walk(folder: Path, dotted: str) -> None:
+        names.add(dotted)
+        for child in sorted(folder.iterdir()):
+            if child.name.startswith("_"):
+                continue
+            if child.is_dir() and (child / "__init__.py").is_file():
+                walk(child, f"{dotted}.{child.name}")
+            elif child.suffix == ".py":
+                names.add(f"{dotted}.{child.stem}")
+
+    walk(ROOT / package, package)
+    return names
+
+
 def _write_api_index() -> None:
-    """Write ``api/index.rst`` (the autosummary roots) and drop stale generated pages."""
+    """Write ``api/index.rst`` (the autosummary roots) and delete the pages of vanished modules.
+
+    Pages of modules that were moved or removed would otherwise linger and warn. Nothing else is
+    deleted, and files are only replaced when their content changes, so that two builds of the
+    same checkout can run at the same time.
+    """
     api = DOCS / "api"
-    if api.exists():
-        shutil.rmtree(api)  # pages of moved/removed modules must not linger (they would warn)
-    api.mkdir()
+    api.mkdir(exist_ok=True)
+    expected = {"index"}.union(*(_public_modules(name) for name in API_PACKAGES))
+    for page in api.glob("*.rst"):
+        if page.stem not in expected:
+            page.unlink(missing_ok=True)
     lines = [
         "API reference",
         "=============",
@@ -91,34 +121,38 @@ def _write_api_index() -> None:
         *[f"   {name}" for name in API_PACKAGES],
         "",
     ]
-    (api / "index.rst").write_text("\n".join(lines), encoding="utf-8")
+    text = "\n".join(lines)
+    index = api / "index.rst"
+    if not index.is_file() or index.read_text(encoding="utf-8") != text:
+        tmp = api / f".index.rst.{os.getpid()}"
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, index)
 
 
 _write_api_index()
 
 
 # --- Known docstring markup problems (temporary) ------------------------------------------------
-# The package docstrings predate numpydoc and use plain-text notation that reST misreads:
-# |x| for a magnitude (an undefined substitution) and a lone * (an unterminated emphasis).
+# The package docstrings predate numpydoc and use plain-text notation that reST misreads: |x| for
+# a magnitude (an undefined substitution) and a lone * or ` (an unterminated inline markup).
 # The numpydoc rewrite of the docstrings (issue 11) fixes them at the source; until then, only
-# these two docutils messages, and only when they come from a Python docstring (never from the
-# hand-written pages), are dropped so that `sphinx -W` guards everything else. Set
+# these docutils messages, and only when they come from a Python docstring (never from the
+# hand-written pages), are dropped, so that `sphinx -W` guards everything else. Set
 # DUALMOTOR_DOCS_STRICT=1 to see them; delete this block once the strict build is clean.
-_DOCSTRING_MARKUP_MESSAGES = (
-    "Undefined substitution referenced:",
-    "Inline emphasis start-string without end-string.",
+_DOCSTRING_MARKUP_MESSAGES = re.compile(
+    r"Undefined substitution referenced: |Inline [a-z ]+ start-string without end-string\."
 )
 
 
 class _KnownDocstringMarkupFilter(logging.Filter):
-    """Drop the two docutils messages above when they are located in a docstring."""
+    """Drop the docutils messages above when they are located in a docstring."""
 
     def filter(self, record: logging.LogRecord) -> bool:
         if getattr(record, "type", None) != "docutils":
             return True
         location = str(getattr(record, "location", "") or "")
         in_docstring = "docstring of " in location or "<autosummary>" in location
-        return not (in_docstring and str(record.msg).startswith(_DOCSTRING_MARKUP_MESSAGES))
+        return not (in_docstring and _DOCSTRING_MARKUP_MESSAGES.match(str(record.msg)))
 
 
 def setup(app):

@@ -1,5 +1,5 @@
-"""Battery pack: an internal-resistance (Rint) model built from shipped cell data, and the
-current-integration SOC of eqs. (24)–(25).
+"""Battery pack: an internal-resistance (Rint) model built from cell data (read by
+:func:`iotools.components.load_cell`), and the current-integration SOC of eqs. (24)–(25).
 
 Pack: ``OCV_pack = n_s·OCV_cell(SOC)``, ``R_pack = n_s·R_cell(SOC)·(C_cell/C_pack)`` (ADVISOR's
 scaling, DESIGN §3), discharge and charge resistances apart. Terminal power P (positive =
@@ -9,20 +9,11 @@ discharge) and current obey ``P = (U_oc − I·R)·I``; the loss is ``I²·R``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
 
 import numpy as np
-import pandas as pd
 
 from formulations.errors import InputError
 from formulations.units import S_PER_H
-from iotools.paths import COMPONENTS_DIR
-
-CELLS = {
-    # name: (file, nominal capacity Ah, description)
-    "samsung94": ("simses_samsung94ah_nmc_cell_25C_1C.csv", 94.0, "Samsung 94 Ah NMC (SimSES lab data, 25 °C, 1 C)"),
-    "saft6": ("advisor_ess_li7_saft_cell_25C.csv", 7.035, "Saft 6 Ah-class Li-ion (ADVISOR ESS_LI7, 25 °C)"),
-}
 
 
 @dataclass(frozen=True)
@@ -36,19 +27,6 @@ class CellData:
     r_chg_ohm: np.ndarray
     capacity_ah: float
     description: str
-
-
-@cache
-def load_cell(name: str = "samsung94") -> CellData:
-    """A shipped cell data set by name (``samsung94`` default, ``saft6``)."""
-    if name not in CELLS:
-        raise InputError(f"unknown cell data set {name!r}; choose one of {', '.join(CELLS)}")
-    file, capacity_ah, description = CELLS[name]
-    t = pd.read_csv(COMPONENTS_DIR / file).sort_values("soc")
-    return CellData(
-        name, t.soc.to_numpy(float), t.ocv_v.to_numpy(float), t.r_dis_ohm.to_numpy(float),
-        t.r_chg_ohm.to_numpy(float), capacity_ah, description,
-    )
 
 
 @dataclass(frozen=True)
@@ -81,19 +59,38 @@ class BatteryPack:
         return self.n_series * self.cell.capacity_ah / self.capacity_ah
 
     def ocv_v(self, soc):
-        """Pack open-circuit voltage, V."""
+        """Pack open-circuit voltage.
+
+        Parameters
+        ----------
+        soc : float or ndarray
+            State of charge (fraction).
+
+        Returns
+        -------
+        float or ndarray
+            ``n_s·OCV_cell(SOC)``, V.
+        """
         return self.n_series * np.interp(soc, self.cell.soc, self.cell.ocv_v)
 
     def resistance_ohm(self, soc, charging):
-        """Pack resistance, Ω: the charge curve where ``charging``, else the discharge curve."""
+        """Pack resistance: the charge curve where ``charging``, else the discharge curve.
+
+        Parameters
+        ----------
+        soc : float or ndarray
+            State of charge (fraction).
+        charging : bool or ndarray
+            True where the pack is charged (power < 0).
+
+        Returns
+        -------
+        float or ndarray
+            ``n_s·R_cell(SOC)·C_cell/C_pack``, Ω.
+        """
         r_dis = np.interp(soc, self.cell.soc, self.cell.r_dis_ohm)
         r_chg = np.interp(soc, self.cell.soc, self.cell.r_chg_ohm)
         return self.resistance_scale * np.where(charging, r_chg, r_dis)
-
-
-def default_pack() -> BatteryPack:
-    """The paper's pack (98 s, 145 Ah, 360 V) from the Samsung 94 Ah NMC cell."""
-    return BatteryPack(load_cell("samsung94"))
 
 
 @dataclass(frozen=True)
@@ -117,6 +114,27 @@ def simulate_pack(
     OCV and R of each interval are taken at the SOC at its start. Solved as a fixed point over
     the whole cycle (vectorised; each sweep is a cumulative sum): the SOC trajectory is iterated
     until it changes by less than ``tol``, which gives the sequential (explicit) result.
+
+    Parameters
+    ----------
+    pack : BatteryPack
+        The pack.
+    power_w : array_like
+        Terminal power per interval (n_designs, n_steps) or (n_steps,), W; positive = discharge.
+    dt_s : array_like
+        Interval lengths (n_steps,), s.
+    soc_init : float
+        SOC at the start, in (0, 1].
+    tol : float
+        Convergence tolerance of the SOC trajectory (fraction).
+    max_iter : int
+        Largest number of sweeps.
+
+    Returns
+    -------
+    PackTrace
+        Current (A), OCV (V), resistance (Ω), SOC (n_designs, n_steps + 1), loss (W), the over-limit mask
+        and the number of sweeps.
     """
     if not 0.0 < soc_init <= 1.0:
         raise InputError(f"battery: soc_init must be in (0, 1], got {soc_init!r}")

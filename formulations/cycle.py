@@ -22,7 +22,23 @@ MAX_ACCEL_MS2 = 10.0
 class DriveCycle:
     """A speed trace sampled at ``time_s`` (s, strictly increasing, starting anywhere).
 
-    Per-interval arrays have ``n_samples - 1`` entries.
+    Per-sample arrays have shape (n_samples,); the per-interval arrays of the properties have
+    ``n_samples - 1`` entries. The arrays are stored read-only.
+
+    Attributes
+    ----------
+    name : str
+        Cycle name used in tables (e.g. ``"UDDS"``).
+    time_s : ndarray
+        Sample times, s, shape (n_samples,), n_samples ≥ 2.
+    speed_kmh : ndarray
+        Vehicle speed at each sample, km/h, shape (n_samples,).
+    grade_pct : ndarray or None
+        Road grade at each sample, % (100·tan α), shape (n_samples,); None for a level road.
+    source : str
+        Where the trace comes from (file or provenance note).
+    meta : dict
+        Free-form metadata (not compared by ``==``).
     """
 
     name: str
@@ -104,7 +120,23 @@ class DriveCycle:
 
     def repeated(self, times: int) -> DriveCycle:
         """The cycle driven ``times`` times back to back (the last sample of one run is the
-        first of the next)."""
+        first of the next).
+
+        Parameters
+        ----------
+        times : int
+            Number of runs, ≥ 1.
+
+        Returns
+        -------
+        DriveCycle
+            Named ``"<times>x<name>"``, with ``times·n_steps + 1`` samples starting at ``time_s[0]``.
+
+        Raises
+        ------
+        InputError
+            If ``times < 1``.
+        """
         if times < 1:
             raise InputError(f"cycle {self.name!r}: repeat count must be ≥ 1, got {times}")
         dt = self.dt_s
@@ -117,7 +149,21 @@ class DriveCycle:
 
     def followed_by(self, other: DriveCycle, name: str | None = None) -> DriveCycle:
         """This cycle then ``other``, joined by one interval of ``other``'s first step length (both
-        ends are kept; a standstill joint is the usual case)."""
+        ends are kept; a standstill joint is the usual case).
+
+        Parameters
+        ----------
+        other : DriveCycle
+            The cycle driven next; its times are shifted to follow this one.
+        name : str, optional
+            Name of the result; default ``"<name>+<other.name>"``.
+
+        Returns
+        -------
+        DriveCycle
+            Both traces in sequence, sources joined by ``"; "``; when only one of them has a grade,
+            the other counts as level (zeros). The metadata is not carried over.
+        """
         gap = float(other.dt_s[0])
         t = np.concatenate([self.time_s, self.time_s[-1] + gap + (other.time_s - other.time_s[0])])
         v = np.concatenate([self.speed_kmh, other.speed_kmh])
@@ -127,6 +173,18 @@ class DriveCycle:
         return DriveCycle(name or f"{self.name}+{other.name}", t, v, g, f"{self.source}; {other.source}")
 
     def with_name(self, name: str) -> DriveCycle:
+        """The same trace under another name.
+
+        Parameters
+        ----------
+        name : str
+            The new name.
+
+        Returns
+        -------
+        DriveCycle
+            A copy with ``name`` replaced (trace, source and metadata kept).
+        """
         return DriveCycle(name, self.time_s, self.speed_kmh, self.grade_pct, self.source, dict(self.meta))
 
 
@@ -136,7 +194,27 @@ def _grade_or_zero(cycle: DriveCycle) -> np.ndarray:
 
 
 def validate_trace(path, time_s: np.ndarray, speed_kmh: np.ndarray, grade_pct: np.ndarray | None = None) -> None:
-    """Raise :class:`InputError` naming the first bad line and column (line 1 is the header)."""
+    """Check a speed trace read from a file; raise :class:`InputError` naming the first bad line and
+    column (line 1 is the header, so sample ``i`` is line ``i + 2``).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file the trace comes from (used in the messages only).
+    time_s : ndarray
+        Sample times, s, shape (n_samples,); must strictly increase.
+    speed_kmh : ndarray
+        Speeds, km/h, shape (n_samples,); must lie in [0, :data:`MAX_SPEED_KMH`] with
+        accelerations between samples of at most :data:`MAX_ACCEL_MS2` m/s².
+    grade_pct : ndarray, optional
+        Road grade, %, shape (n_samples,); must satisfy ``|grade| ≤ 60 %``.
+
+    Raises
+    ------
+    InputError
+        If there are fewer than two samples, or at the first offending sample of the first check
+        that fails (in the order time, speed, acceleration, grade).
+    """
     if time_s.size < 2:
         raise InputError(f"{path}: needs at least two data rows, found {time_s.size}")
     step = np.diff(time_s)

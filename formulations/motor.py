@@ -44,6 +44,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import LinearNDInterpolator
 from scipy.optimize import least_squares, nnls
 
 from formulations.errors import InputError
@@ -107,13 +108,39 @@ MG2_SPEC = MotorSpec("MG2", 30e3, 60e3, 95.0, 190.0, 3000.0, 7500.0, rotor_inert
 
 
 def torque_at_power_nm(power_w, speed_rpm):
-    """Shaft torque that carries ``power_w`` at ``speed_rpm``: T = P/ω, N·m (e.g. the rated torque
-    from the rated power and speed)."""
+    """Shaft torque that carries a power at a speed: T = P/ω (e.g. the rated torque from the rated power
+    and speed).
+
+    Parameters
+    ----------
+    power_w : float or ndarray
+        Shaft power, W.
+    speed_rpm : float or ndarray
+        Shaft speed, rpm.
+
+    Returns
+    -------
+    float or ndarray
+        Torque, N·m.
+    """
     return power_w / rpm_to_rad_s(speed_rpm)
 
 
 def max_torque_nm(spec: MotorSpec, omega_rad_s):
-    """Torque envelope magnitude ``min(T_max, P_peak/|ω|)``, N·m; 0 beyond the maximum speed."""
+    """Torque envelope magnitude of a spec: ``min(T_max, P_peak/|ω|)``, 0 beyond the maximum speed.
+
+    Parameters
+    ----------
+    spec : MotorSpec
+        The motor.
+    omega_rad_s : float or ndarray
+        Shaft speed (either sign), rad/s.
+
+    Returns
+    -------
+    ndarray
+        The largest |T| at each speed, N·m (both quadrants).
+    """
     w = np.abs(np.asarray(omega_rad_s, dtype=float))
     with np.errstate(divide="ignore"):
         env = np.minimum(spec.max_torque_nm, spec.peak_power_w / w)
@@ -124,7 +151,20 @@ def envelope_constraint_values(spec: MotorSpec, omega_rad_s, torque_nm):
     """The limits behind :func:`max_torque_nm` as smooth ``g ≤ 0`` values (dimensionless), for
     optimisation programs: speed ``(ω/ω_max)² − 1``, torque ``(T/T_max)² − 1`` and power
     ``(T·ω/P_peak)² − 1``. ``|T| ≤ max_torque_nm(ω)`` and ``|ω| ≤ ω_max`` hold exactly when all three
-    are ≤ 0. Products only, so numpy arrays and CasADi expressions both work."""
+    are ≤ 0. Products only, so numpy arrays and CasADi expressions both work.
+
+    Parameters
+    ----------
+    spec : MotorSpec
+        The motor.
+    omega_rad_s, torque_nm : ndarray or CasADi expression
+        Speed (rad/s) and torque (N·m).
+
+    Returns
+    -------
+    tuple
+        The three constraint values (dimensionless), each ≤ 0 inside the envelope.
+    """
     return (
         (omega_rad_s / spec.max_speed_rad_s) ** 2 - 1.0,
         (torque_nm / spec.max_torque_nm) ** 2 - 1.0,
@@ -146,7 +186,20 @@ class TorqueEnvelope:
     source: str = ""
 
     def torque_nm(self, spec: MotorSpec, omega_rad_s):
-        """The envelope magnitude at ``omega_rad_s`` for a motor ``spec``, N·m."""
+        """The envelope magnitude for a motor.
+
+        Parameters
+        ----------
+        spec : MotorSpec
+            The motor (its peak power caps, its maximum speed ends the envelope).
+        omega_rad_s : float or ndarray
+            Shaft speed (either sign), rad/s.
+
+        Returns
+        -------
+        ndarray
+            The largest |T| at each speed, N·m.
+        """
         w = np.abs(np.asarray(omega_rad_s, dtype=float))
         with np.errstate(divide="ignore"):
             env = np.minimum(np.interp(w, self.speed_rad_s, self.max_torque_nm), spec.peak_power_w / w)
@@ -155,7 +208,15 @@ class TorqueEnvelope:
 
     def check(self, spec: MotorSpec, model_name: str) -> None:
         """Raise :class:`InputError` unless the envelope fits the spec the design constraints use
-        (peak torque ≤ the spec's ``max_torque_nm``; defined up to the spec's ``max_speed_rpm``)."""
+        (peak torque ≤ the spec's ``max_torque_nm``; defined up to the spec's ``max_speed_rpm``).
+
+        Parameters
+        ----------
+        spec : MotorSpec
+            The motor.
+        model_name : str
+            The model's name, for the message.
+        """
         peak = float(np.max(self.max_torque_nm))
         if peak > spec.max_torque_nm * (1 + 1e-9):
             raise InputError(
@@ -167,7 +228,8 @@ class TorqueEnvelope:
         if last_rpm < spec.max_speed_rpm * (1 - 1e-9):
             raise InputError(
                 f"motor {spec.name} ({model_name}): the envelope {self.source} ends at {last_rpm:.0f} rpm, below the "
-                f"motor's max_speed_rpm {spec.max_speed_rpm:g}: extend it (it is never extrapolated) or lower max_speed_rpm"
+                f"motor's max_speed_rpm {spec.max_speed_rpm:g}: extend it (it is never extrapolated) or lower "
+                "max_speed_rpm"
             )
 
 
@@ -189,7 +251,17 @@ class LossCoefficients:
             raise InputError(f"loss coefficients must be ≥ 0 (convexity), got {self}")
 
     def scaled(self, factor: float) -> LossCoefficients:
-        """Every coefficient × ``factor`` (≥ 0): the loss × factor, still convex in speed."""
+        """Every coefficient times a factor: the loss × factor, still convex in speed.
+
+        Parameters
+        ----------
+        factor : float
+            The factor, ≥ 0.
+
+        Returns
+        -------
+        LossCoefficients
+        """
         return LossCoefficients(*(value * factor for value in self.__dict__.values()))
 
 
@@ -206,6 +278,20 @@ def speed_polynomial(c: LossCoefficients, torque_nm, torque_abs=None):
     ``torque_nm`` may be a number or an array; the result broadcasts. ``torque_abs`` = |T| in the
     caller's own algebra (e.g. a CasADi expression whose sign is known): when given, ``torque_nm``
     is used as is (numpy or CasADi), as :func:`evaluate_polynomial` leaves |ω| to the caller.
+
+    Parameters
+    ----------
+    c : LossCoefficients
+        SI coefficients.
+    torque_nm : float, ndarray or CasADi expression
+        Torque, N·m.
+    torque_abs : optional
+        |T| in the caller's algebra.
+
+    Returns
+    -------
+    tuple
+        (a0 in W, a1 in W/(rad/s), a2 in W/(rad/s)², a3 in W/(rad/s)³).
     """
     if torque_abs is None:
         t = np.asarray(torque_nm, dtype=float)
@@ -222,22 +308,61 @@ def evaluate_polynomial(speed_abs, a0, a1, a2, a3):
     """``a0 + a1·s + a2·s² + a3·s³`` for ``s = |ω| ≥ 0``; works on numpy, CasADi and CVXPY
     expressions alike (the caller takes |ω| with its own algebra). numpy arrays are evaluated in
     Horner form (same polynomial, fewer operations); symbolic ones in monomial form, which CVXPY
-    needs to recognise convexity."""
+    needs to recognise convexity.
+
+    Parameters
+    ----------
+    speed_abs : ndarray or expression
+        |ω|, rad/s (or a scaled speed with correspondingly scaled coefficients).
+    a0, a1, a2, a3 : float, ndarray or expression
+        The polynomial's coefficients (:func:`speed_polynomial`).
+
+    Returns
+    -------
+    ndarray or expression
+        The loss, W (in the coefficients' unit).
+    """
     if isinstance(speed_abs, np.ndarray):
         return a0 + speed_abs * (a1 + speed_abs * (a2 + speed_abs * a3))
     return a0 + a1 * speed_abs + a2 * speed_abs**2 + a3 * speed_abs**3
 
 
-def _normalisers(peak_power_w: float, peak_torque_nm: float) -> dict[str, float]:
-    """SI coefficient per unit normalised coefficient: P_pk, T_pk and ω_b = P_pk/T_pk (README rule)."""
+def loss_normalisers(peak_power_w: float, peak_torque_nm: float) -> dict[str, float]:
+    """SI coefficient per unit normalised coefficient, from P_pk, T_pk and ω_b = P_pk/T_pk (README rule).
+
+    Parameters
+    ----------
+    peak_power_w : float
+        Peak power, W.
+    peak_torque_nm : float
+        Peak torque, N·m.
+
+    Returns
+    -------
+    dict
+        Factor by the names of :data:`LOSS_TERMS` (SI units of each term per unit).
+    """
     p, t = peak_power_w, peak_torque_nm
     wb = p / t
     return {"C": p, "kc": p / t**2, "ki": p / wb, "ke": p / wb**2, "kw": p / wb**3, "k1": p / t, "kcw": p / (t**2 * wb)}
 
 
 def scaled_coefficients(spec: MotorSpec, normalised: dict[str, float]) -> LossCoefficients:
-    """Rescale normalised coefficients to ``spec`` (P_pk, T_pk, ω_b = P_pk/T_pk); see
-    data/components/README.md, "Scaling conventions"."""
+    """Rescale normalised coefficients to a motor (P_pk, T_pk, ω_b = P_pk/T_pk); see
+    data/components/README.md, "Scaling conventions".
+
+    Parameters
+    ----------
+    spec : MotorSpec
+        The motor.
+    normalised : dict
+        Normalised coefficients by the names of :data:`LOSS_TERMS`.
+
+    Returns
+    -------
+    LossCoefficients
+        SI coefficients.
+    """
     p, t, wb = spec.peak_power_w, spec.max_torque_nm, spec.corner_speed_rad_s
     n = normalised
     return LossCoefficients(
@@ -253,11 +378,26 @@ def scaled_coefficients(spec: MotorSpec, normalised: dict[str, float]) -> LossCo
 
 def loss_basis(speed_abs, torque_nm, peak_power_w: float, peak_torque_nm: float, terms=LOSS_TERMS) -> np.ndarray:
     """The loss model's terms at the points, each times its normaliser (n_points, n_terms), W: the loss
-    is ``basis @ c_norm`` for normalised coefficients ``c_norm`` of ``terms``."""
+    is ``basis @ c_norm`` for normalised coefficients ``c_norm`` of ``terms``.
+
+    Parameters
+    ----------
+    speed_abs, torque_nm : array_like
+        Points: |ω| in rad/s, T in N·m.
+    peak_power_w, peak_torque_nm : float
+        The normalising peak power (W) and torque (N·m).
+    terms : sequence of str
+        Names of :data:`LOSS_TERMS` to include, in order.
+
+    Returns
+    -------
+    ndarray
+        (n_points, n_terms), W per unit coefficient.
+    """
     w = np.asarray(speed_abs, dtype=float)
     t = np.asarray(torque_nm, dtype=float)
     columns = {"C": np.ones_like(w), "kc": t * t, "ki": w, "ke": w * w, "kw": w**3, "k1": np.abs(t), "kcw": t * t * w}
-    scale = _normalisers(peak_power_w, peak_torque_nm)
+    scale = loss_normalisers(peak_power_w, peak_torque_nm)
     return np.stack([columns[k] * scale[k] for k in terms], axis=1)
 
 
@@ -350,30 +490,101 @@ class MotorModel:
         certificate."""
         return self.coefficients is not None
 
+    @property
+    def data_notes(self) -> tuple[str, ...]:
+        """What a reader of results must know about this model's data, one clause each (for reports)."""
+        notes = []
+        if self.mirrored_regen:
+            notes.append("regeneration mirrors the motoring loss")
+        if self.includes_gear_loss:
+            notes.append("the map includes its reduction gear's losses (counted twice with the transmission "
+                         "efficiency)")
+        if not self.includes_inverter:
+            notes.append("motor-only data (no inverter loss)")
+        if self.loss_scale != 1.0:
+            notes.append(f"loss × {self.loss_scale:g}")
+        return tuple(notes)
+
     def speed_polynomial(self, torque_nm, torque_abs=None):
-        """(a0, a1, a2, a3) of the loss in |ω| at fixed torque (:func:`speed_polynomial`); convex models only."""
+        """The loss as a cubic in |ω| at fixed torque (:func:`speed_polynomial`); convex models only.
+
+        Parameters
+        ----------
+        torque_nm : float, ndarray or CasADi expression
+            Torque, N·m.
+        torque_abs : optional
+            |T| in the caller's algebra.
+
+        Returns
+        -------
+        tuple
+            (a0, a1, a2, a3), W per power of rad/s.
+        """
         if self.coefficients is None:
             raise InputError(f"motor model {self.model_name!r} has no polynomial loss (not convex in speed)")
         return speed_polynomial(self.coefficients, torque_nm, torque_abs)
 
     def max_torque_nm(self, omega_rad_s):
-        """Torque envelope magnitude at ``omega_rad_s``, N·m (both quadrants; 0 beyond the maximum speed)."""
+        """Torque envelope magnitude (both quadrants; 0 beyond the maximum speed).
+
+        Parameters
+        ----------
+        omega_rad_s : float or ndarray
+            Shaft speed (either sign), rad/s.
+
+        Returns
+        -------
+        ndarray
+            The largest |T|, N·m: the spec's ``min(T_max, P_peak/|ω|)`` or the envelope file's.
+        """
         if self.envelope is None:
             return max_torque_nm(self.spec, omega_rad_s)
         return self.envelope.torque_nm(self.spec, omega_rad_s)
 
     def loss_w(self, omega_rad_s, torque_nm):
-        """Loss ≥ 0, W; zero where the torque command is zero (motor off)."""
+        """Loss ≥ 0; zero where the torque command is zero (motor off).
+
+        Parameters
+        ----------
+        omega_rad_s, torque_nm : float or ndarray
+            Shaft speed (rad/s) and torque (N·m), broadcast together.
+
+        Returns
+        -------
+        ndarray
+            P_loss, W.
+        """
         t = np.asarray(torque_nm, dtype=float)
         return np.where(t == 0.0, 0.0, self._loss_w(np.abs(np.asarray(omega_rad_s, dtype=float)), t))
 
     def electrical_power_w(self, omega_rad_s, torque_nm):
-        """DC electrical power (positive = drawn), W: ``T·ω + P_loss``."""
+        """DC electrical power ``T·ω + P_loss`` (positive = drawn).
+
+        Parameters
+        ----------
+        omega_rad_s, torque_nm : float or ndarray
+            Shaft speed (rad/s) and torque (N·m).
+
+        Returns
+        -------
+        ndarray
+            P_elec, W.
+        """
         return np.asarray(torque_nm) * np.asarray(omega_rad_s) + self.loss_w(omega_rad_s, torque_nm)
 
     def efficiency(self, omega_rad_s, torque_nm):
-        """η(ω, T) of eq. (23): motoring mechanical/electrical, regenerating electrical/mechanical (NaN where
-        both powers are 0)."""
+        """η(ω, T) of eq. (23): motoring mechanical/electrical, regenerating electrical/mechanical.
+
+        Parameters
+        ----------
+        omega_rad_s, torque_nm : float or ndarray
+            Shaft speed (rad/s) and torque (N·m).
+
+        Returns
+        -------
+        ndarray
+            Efficiency (fraction); NaN where both powers are 0.
+        """
         p_mech = np.asarray(torque_nm) * np.asarray(omega_rad_s)
         p_el = self.electrical_power_w(omega_rad_s, torque_nm)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -384,7 +595,8 @@ class MotorModel:
 
 
 class ParametricMotor(MotorModel):
-    """Parametric loss model (convex in speed at fixed torque).
+    """Parametric loss model (convex in speed at fixed torque). Fitted to motoring points and even in T, so
+    regeneration mirrors the motoring loss (``mirrored_regen``).
 
     Parameters
     ----------
@@ -410,6 +622,7 @@ class ParametricMotor(MotorModel):
         self.coefficients = coefficients if self.loss_scale == 1.0 else coefficients.scaled(self.loss_scale)
         self.includes_inverter = includes_inverter
         self.includes_gear_loss = includes_gear_loss
+        self.mirrored_regen = True
 
     def _loss_w(self, speed_abs, torque_nm):
         return evaluate_polynomial(speed_abs, *self.speed_polynomial(torque_nm))
@@ -444,6 +657,9 @@ class LossGrid:
     values are held beyond the grid) or ``"error"`` (cells outside the data's hull are NaN; an operating
     point there inside the motor's envelope is an :class:`InputError`; ``filled_*`` hold finite
     stand-ins used only at points outside the motor's envelope, which callers evaluate and discard).
+    ``hull_motoring``/``hull_regen``: the data points (n, 3: ω, |T|, loss) behind an ``"error"`` grid; where
+    the grid's cell has a NaN corner (the cells the data's boundary cuts), the model interpolates linearly on
+    their Delaunay triangulation instead, so the whole convex hull of the data is used and nothing beyond it.
     ``quadrant_by_power``: the quadrant is the sign of T·ω (own maps; reverse rotation is the mirror
     image); False keeps the legacy rule of the ADVISOR donors (the sign of T).
     """
@@ -460,6 +676,8 @@ class LossGrid:
     filled_motoring_w: np.ndarray | None = None
     filled_regen_w: np.ndarray | None = None
     quadrant_by_power: bool = False
+    hull_motoring: np.ndarray | None = None
+    hull_regen: np.ndarray | None = None
     source: str = ""
     includes_inverter: bool = True
     includes_gear_loss: bool = False
@@ -517,12 +735,24 @@ class MapMotor(MotorModel):
         self.mirrored_regen = grid.loss_regen_w is None
         self.includes_inverter = grid.includes_inverter
         self.includes_gear_loss = grid.includes_gear_loss
+        self._triangulations: dict[bool, LinearNDInterpolator] = {}
         if grid.outside == "error":
             self._check_coverage()
 
     def loss_w(self, omega_rad_s, torque_nm):
-        """Loss ≥ 0, W; zero where the torque command is zero (motor off). For maps whose quadrant is the
-        sign of T·ω, reverse rotation is the mirror image: loss(−ω, T) = loss(ω, −T)."""
+        """Loss ≥ 0; zero where the torque command is zero (motor off). For maps whose quadrant is the
+        sign of T·ω, reverse rotation is the mirror image: loss(−ω, T) = loss(ω, −T).
+
+        Parameters
+        ----------
+        omega_rad_s, torque_nm : float or ndarray
+            Shaft speed (rad/s) and torque (N·m).
+
+        Returns
+        -------
+        ndarray
+            P_loss, W; an :class:`InputError` for a point inside the envelope but outside an own map's data.
+        """
         if self.grid.quadrant_by_power:
             w = np.asarray(omega_rad_s, dtype=float)
             t = np.asarray(torque_nm, dtype=float)
@@ -553,12 +783,38 @@ class MapMotor(MotorModel):
             off = np.where(t < 0, off_regen, off)
         return np.isnan(loss) | off
 
+    def _hull_values(self, w, t):
+        """Linear interpolation on the Delaunay triangulation of the data (map coordinates); NaN outside the
+        data's convex hull."""
+        g = self.grid
+        regen = (t < 0) & (g.hull_regen is not None)
+        out = np.full(np.shape(w), np.nan)
+        for quadrant in (False, True):
+            sel = regen == quadrant
+            if not sel.any():
+                continue
+            if quadrant not in self._triangulations:
+                pts = g.hull_regen if quadrant else g.hull_motoring
+                if pts is None:
+                    continue
+                self._triangulations[quadrant] = LinearNDInterpolator(pts[:, :2], pts[:, 2], rescale=True)
+            out[sel] = self._triangulations[quadrant](w[sel], np.abs(t[sel]))
+        return out
+
     def _guarded(self, w, t, loss):
         bad = self._uncovered(w, t, loss)
         if not bad.any():
             return loss
         wb = np.broadcast_to(w, bad.shape)[bad]
         tb = np.broadcast_to(t, bad.shape)[bad]
+        hull = self._hull_values(wb, tb)
+        out = np.array(np.broadcast_to(loss, bad.shape), dtype=float)
+        found = ~np.isnan(hull)
+        out[bad] = np.where(found, hull, np.nan)
+        if found.all():
+            return out
+        bad_idx = np.flatnonzero(bad.ravel())[~found]
+        wb, tb = wb[~found], tb[~found]
         speed, torque = wb * self._speed_scale, tb * self._torque_scale
         inside = (tb != 0.0) & (np.abs(torque) <= self.max_torque_nm(speed) * (1 + 1e-9))
         if inside.any():
@@ -573,8 +829,7 @@ class MapMotor(MotorModel):
         if g.loss_regen_w is not None:
             fill = np.where(tb < 0, bilinear(g.regen_speed_rad_s, g.torque_nm_regen, g.filled_regen_w, wb,
                                              np.abs(tb)), fill)
-        out = np.array(np.broadcast_to(loss, bad.shape), dtype=float)
-        out[bad] = fill
+        out.flat[bad_idx] = fill
         return out
 
     def _range_text(self) -> str:
@@ -602,13 +857,18 @@ class MapMotor(MotorModel):
             loss = np.where(tm < 0, bilinear(g.regen_speed_rad_s, g.torque_nm_regen, g.loss_regen_w, wm, np.abs(tm)),
                             loss)
         bad = self._uncovered(wm, tm, loss) & (torque != 0.0)
+        if bad.any():  # the cells the data's boundary cuts: the triangulation decides
+            bad[bad] = np.isnan(self._hull_values(wm[bad], tm[bad]))
         if bad.any():
             i, j = np.argwhere(bad)[0]
             top = float(self.max_torque_nm(speed[i]))
+            side = np.sign(torque[i, j]) == np.sign(torque[i])
+            reach = np.abs(torque[i][side & ~bad[i]])
+            reach_text = f"the data reach about {reach.max():.1f} N·m there" if reach.size else "no data there"
             raise InputError(
                 f"motor {spec.name} ({self.model_name}): the map {g.source} does not cover the motor's envelope "
                 f"(map_scaling = {self.map_scaling!r}): {rad_s_to_rpm(speed[i]):.0f} rpm, {torque[i, j]:.2f} N·m "
-                f"(envelope there ±{top:.1f} N·m) is outside its {self._range_text()}; the map is never "
+                f"(envelope there ±{top:.1f} N·m; {reach_text}) is outside its {self._range_text()}; the map is never "
                 "extrapolated: give a map that covers the envelope (rows down to zero speed and torque), an "
                 "envelope_file, or map_scaling = \"linear\""
             )
@@ -620,6 +880,20 @@ def bilinear(x_grid: np.ndarray, y_grid: np.ndarray, values: np.ndarray, x, y):
     Written here because scipy's RegularGridInterpolator is several times slower on the
     millions of points a PSO run asks for and does not clamp without extra copies. A NaN corner
     makes the result NaN (map models use that to find points outside their data).
+
+    Parameters
+    ----------
+    x_grid, y_grid : ndarray
+        Increasing axes (at least two nodes each).
+    values : ndarray
+        (x_grid.size, y_grid.size) table.
+    x, y : float or ndarray
+        Query points (broadcast together).
+
+    Returns
+    -------
+    ndarray
+        The interpolated values.
     """
     x = np.clip(x, x_grid[0], x_grid[-1])
     y = np.clip(y, y_grid[0], y_grid[-1])

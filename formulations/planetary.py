@@ -1,4 +1,4 @@
-"""Powertrain kinematics: the planetary dual-motor car's three modes (eqs. (1)–(6) and the
+"""Powertrain kinematics: the planetary dual-motor car's three modes (eqs. (1)–(6)) and the
 single-motor baseline, from wheel demand to motor speeds and torques.
 
 MG1 drives the sun, MG2 the ring through the fixed gear i1, the carrier the final drive i0. The
@@ -22,54 +22,191 @@ MODE_NAMES = ("mg1", "mg2", "dual")
 
 
 def carrier_torque_nm(wheel_torque_nm, i0, efficiency):
-    """Torque the motors must put on the carrier (or final-drive input) for a wheel torque, N·m:
-    ``T_w/(i0·η_t)`` when driving, ``T_w·η_t/i0`` when braking."""
+    """Torque the motors must put on the carrier (or final-drive input) for a wheel torque:
+    ``T_w/(i0·η_t)`` when driving, ``T_w·η_t/i0`` when braking.
+
+    Parameters
+    ----------
+    wheel_torque_nm : float or array_like
+        Wheel torque T_w, N·m (negative when braking).
+    i0 : float or array_like
+        Final-drive ratio, dimensionless (broadcast against ``wheel_torque_nm``).
+    efficiency : float
+        Transmission efficiency η_t of the carrier-to-wheel path, in (0, 1].
+
+    Returns
+    -------
+    ndarray
+        Carrier torque, N·m, in the broadcast shape.
+    """
     t_w = np.asarray(wheel_torque_nm, dtype=float)
     return np.where(t_w >= 0.0, t_w / (i0 * efficiency), t_w * efficiency / i0)
 
 
 def wheel_torque_nm(carrier_torque, i0, efficiency):
-    """Inverse of :func:`carrier_torque_nm`: wheel torque from a delivered carrier torque, N·m."""
+    """Inverse of :func:`carrier_torque_nm`: wheel torque from a delivered carrier torque.
+
+    Parameters
+    ----------
+    carrier_torque : float or array_like
+        Carrier (final-drive input) torque T_c, N·m (negative when braking).
+    i0 : float or array_like
+        Final-drive ratio, dimensionless (broadcast against ``carrier_torque``).
+    efficiency : float
+        Transmission efficiency η_t, in (0, 1].
+
+    Returns
+    -------
+    ndarray
+        Wheel torque, N·m: ``T_c·i0·η_t`` when driving, ``T_c·i0/η_t`` when braking.
+    """
     t_c = np.asarray(carrier_torque, dtype=float)
     return np.where(t_c >= 0.0, t_c * i0 * efficiency, t_c * i0 / efficiency)
 
 
 def mg1_carrier_ratio(k):
-    """MG1 (sun) -> carrier ratio ω_MG1/ω_c = T_c/T_MG1 = 1+k: eqs. (1)–(2) and eq. (6)'s MG1 side."""
+    """MG1 (sun) -> carrier ratio ω_MG1/ω_c = T_c/T_MG1 = 1+k: eqs. (1)–(2) and eq. (6)'s MG1 side.
+
+    Parameters
+    ----------
+    k : float, ndarray or CasADi expression
+        Planetary characteristic parameter (ring/sun), dimensionless.
+
+    Returns
+    -------
+    float, ndarray or CasADi expression
+        1 + k, dimensionless, same shape.
+    """
     return 1.0 + k
 
 
 def mg2_carrier_ratio(k, i1):
     """MG2 (ring via i1) -> carrier ratio ω_MG2/ω_c = T_c/T_MG2 = i1·(1+k)/k: eqs. (3)–(4) and eq. (6)'s
-    MG2 side."""
+    MG2 side.
+
+    Parameters
+    ----------
+    k : float, ndarray or CasADi expression
+        Planetary characteristic parameter (ring/sun), dimensionless.
+    i1 : float, ndarray or CasADi expression
+        MG2 fixed-gear ratio, dimensionless (broadcast against ``k``).
+
+    Returns
+    -------
+    float, ndarray or CasADi expression
+        i1·(1+k)/k, dimensionless, in the broadcast shape.
+    """
     return i1 * (1.0 + k) / k
 
 
 def mg1_mode(k, omega_c, torque_c):
-    """Ring locked. Eq. (1): ω_MG1 = (1+k)·ω_c; eq. (2): T_MG1 = T_c/(1+k)."""
+    """MG1 mode (ring locked), eqs. (1)–(2): ω_MG1 = (1+k)·ω_c and T_MG1 = T_c/(1+k).
+
+    Parameters
+    ----------
+    k : float, ndarray or CasADi expression
+        Planetary characteristic parameter, dimensionless, e.g. a column (n_designs, 1).
+    omega_c : float, ndarray or CasADi expression
+        Carrier speed ω_c, rad/s, e.g. (n_designs, n_steps).
+    torque_c : float, ndarray or CasADi expression
+        Carrier torque T_c, N·m, same shape as ``omega_c`` (or broadcastable).
+
+    Returns
+    -------
+    omega_mg1 : float, ndarray or CasADi expression
+        MG1 speed, rad/s, in the broadcast shape.
+    torque_mg1 : float, ndarray or CasADi expression
+        MG1 torque, N·m, in the broadcast shape.
+    """
     ratio = mg1_carrier_ratio(k)
     return ratio * omega_c, torque_c / ratio
 
 
 def mg2_mode(k, i1, omega_c, torque_c):
-    """Sun locked. Eq. (3): ω_MG2 = i1·(1+k)·ω_c/k; eq. (4): T_MG2 = k·T_c/(i1·(1+k))."""
+    """MG2 mode (sun locked), eqs. (3)–(4): ω_MG2 = i1·(1+k)·ω_c/k and T_MG2 = k·T_c/(i1·(1+k)).
+
+    Parameters
+    ----------
+    k : float, ndarray or CasADi expression
+        Planetary characteristic parameter, dimensionless, e.g. a column (n_designs, 1).
+    i1 : float, ndarray or CasADi expression
+        MG2 fixed-gear ratio, dimensionless, broadcastable like ``k``.
+    omega_c : float, ndarray or CasADi expression
+        Carrier speed ω_c, rad/s, e.g. (n_designs, n_steps).
+    torque_c : float, ndarray or CasADi expression
+        Carrier torque T_c, N·m, same shape as ``omega_c`` (or broadcastable).
+
+    Returns
+    -------
+    omega_mg2 : float, ndarray or CasADi expression
+        MG2 speed, rad/s, in the broadcast shape.
+    torque_mg2 : float, ndarray or CasADi expression
+        MG2 torque, N·m, in the broadcast shape.
+    """
     ratio = mg2_carrier_ratio(k, i1)
     return ratio * omega_c, torque_c / ratio
 
 
 def carrier_torque_from_mg1(k, torque_mg1):
-    """Eq. (2) (and eq. (6)'s MG1 side) read backwards: carrier torque (1+k)·T_MG1."""
+    """Eq. (2) (and eq. (6)'s MG1 side) read backwards: carrier torque (1+k)·T_MG1.
+
+    Parameters
+    ----------
+    k : float, ndarray or CasADi expression
+        Planetary characteristic parameter, dimensionless.
+    torque_mg1 : float, ndarray or CasADi expression
+        MG1 torque T_MG1, N·m (broadcast against ``k``).
+
+    Returns
+    -------
+    float, ndarray or CasADi expression
+        Carrier torque T_c, N·m, in the broadcast shape.
+    """
     return mg1_carrier_ratio(k) * torque_mg1
 
 
 def carrier_torque_from_mg2(k, i1, torque_mg2):
-    """Eq. (4) (and eq. (6)'s MG2 side) read backwards: carrier torque i1·(1+k)·T_MG2/k."""
+    """Eq. (4) (and eq. (6)'s MG2 side) read backwards: carrier torque i1·(1+k)·T_MG2/k.
+
+    Parameters
+    ----------
+    k : float, ndarray or CasADi expression
+        Planetary characteristic parameter, dimensionless.
+    i1 : float, ndarray or CasADi expression
+        MG2 fixed-gear ratio, dimensionless.
+    torque_mg2 : float, ndarray or CasADi expression
+        MG2 torque T_MG2, N·m (broadcast against ``k`` and ``i1``).
+
+    Returns
+    -------
+    float, ndarray or CasADi expression
+        Carrier torque T_c, N·m, in the broadcast shape.
+    """
     return mg2_carrier_ratio(k, i1) * torque_mg2
 
 
 def single_mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel):
-    """Largest carrier torque of MG1 mode and of MG2 mode at carrier speed ``omega_c``, N·m (the
-    envelopes through eqs. (1)–(4); 0 where the motor would exceed its maximum speed)."""
+    """Largest carrier torque of MG1 mode and of MG2 mode at carrier speed ``omega_c`` (the
+    envelopes through eqs. (1)–(4)).
+
+    Parameters
+    ----------
+    k, i1 : float or array_like
+        Planetary characteristic parameter and MG2 gear ratio, broadcastable to ``omega_c``
+        (e.g. columns (n_designs, 1)).
+    omega_c : float or ndarray
+        Carrier speed, rad/s, e.g. (n_designs, n_steps).
+    mg1, mg2 : MotorModel
+        The motors (their torque envelopes ``max_torque_nm(ω)``).
+
+    Returns
+    -------
+    cap_mg1 : ndarray
+        MG1-mode capacity (1+k)·T_MG1,max(ω_MG1), N·m, in the broadcast shape.
+    cap_mg2 : ndarray
+        MG2-mode capacity i1·(1+k)/k·T_MG2,max(ω_MG2), N·m, in the broadcast shape.
+        Each is 0 where its motor would exceed its maximum speed.
+    """
     w1, _ = mg1_mode(k, omega_c, 0.0)
     w2, _ = mg2_mode(k, i1, omega_c, 0.0)
     return carrier_torque_from_mg1(k, mg1.max_torque_nm(w1)), carrier_torque_from_mg2(k, i1, mg2.max_torque_nm(w2))
@@ -77,12 +214,46 @@ def single_mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel):
 
 def coupling_torques(k, i1, torque_c):
     """Eq. (6): in speed coupling T_MG1 = T_c/(1+k) and T_MG2 = k·T_c/(i1·(1+k)) together (the torques
-    of eqs. (2) and 4 at once)."""
+    of eqs. (2) and (4) at once).
+
+    Parameters
+    ----------
+    k : float, ndarray or CasADi expression
+        Planetary characteristic parameter, dimensionless.
+    i1 : float, ndarray or CasADi expression
+        MG2 fixed-gear ratio, dimensionless.
+    torque_c : float, ndarray or CasADi expression
+        Carrier torque T_c, N·m (broadcast against ``k`` and ``i1``).
+
+    Returns
+    -------
+    torque_mg1 : float, ndarray or CasADi expression
+        MG1 torque, N·m, in the broadcast shape.
+    torque_mg2 : float, ndarray or CasADi expression
+        MG2 torque, N·m, in the broadcast shape.
+    """
     return torque_c / mg1_carrier_ratio(k), torque_c / mg2_carrier_ratio(k, i1)
 
 
 def coupling_mg2_speed(k, i1, omega_c, omega_mg1):
-    """Eq. (5), Willis: (1+k)·ω_c = ω_MG1 + (k/i1)·ω_MG2, solved for ω_MG2."""
+    """Eq. (5), Willis: (1+k)·ω_c = ω_MG1 + (k/i1)·ω_MG2, solved for ω_MG2.
+
+    Parameters
+    ----------
+    k : float, ndarray or CasADi expression
+        Planetary characteristic parameter, dimensionless.
+    i1 : float, ndarray or CasADi expression
+        MG2 fixed-gear ratio, dimensionless.
+    omega_c : float, ndarray or CasADi expression
+        Carrier speed ω_c, rad/s.
+    omega_mg1 : float, ndarray or CasADi expression
+        MG1 speed ω_MG1, rad/s (all arguments broadcast).
+
+    Returns
+    -------
+    float, ndarray or CasADi expression
+        MG2 speed ω_MG2 = (i1/k)·((1+k)·ω_c − ω_MG1), rad/s, in the broadcast shape.
+    """
     return (i1 / k) * ((1.0 + k) * omega_c - omega_mg1)
 
 
@@ -91,7 +262,24 @@ def coupling_speed_bounds(k, i1, omega_c, torque_mg1, torque_mg2, mg1: MotorMode
 
     Each motor's speed and torque limits become speed bounds at its fixed torque:
     ``|ω| ≤ min(ω_max, P_peak/|T|)`` and ``|T| ≤ T_max``; MG2's bound maps to ω_MG1 through eq. (5).
-    Returns ``lo, hi, feasible`` (feasible = lo ≤ hi and both torques within T_max).
+
+    Parameters
+    ----------
+    k, i1 : float or array_like
+        Planetary characteristic parameter and MG2 gear ratio, dimensionless.
+    omega_c : float or array_like
+        Carrier speed, rad/s.
+    torque_mg1, torque_mg2 : float or array_like
+        The motor torques fixed by eq. (6), N·m (all arguments broadcast).
+    mg1, mg2 : MotorModel
+        The motors (maximum speed, peak power and maximum torque of their specs).
+
+    Returns
+    -------
+    lo, hi : ndarray
+        Bounds of ω_MG1, rad/s, in the broadcast shape.
+    feasible : ndarray of bool
+        ``lo ≤ hi`` and both torques within T_max, in the broadcast shape.
     """
     s1, s2 = mg1.spec, mg2.spec
     t1, t2 = np.abs(torque_mg1), np.abs(torque_mg2)
@@ -107,7 +295,18 @@ def coupling_speed_bounds(k, i1, omega_c, torque_mg1, torque_mg2, mg1: MotorMode
 
 @dataclass(frozen=True)
 class DualMotorPowertrain:
-    """The planetary car: two motor models and one or more designs (k, i1, i0), shape (n_designs,)."""
+    """The planetary car: two motor models and one or more designs (k, i1, i0), shape (n_designs,).
+
+    Attributes
+    ----------
+    mg1 : MotorModel
+        Motor on the sun gear.
+    mg2 : MotorModel
+        Motor on the ring gear, through the fixed gear i1.
+    k, i1, i0 : ndarray
+        Planetary characteristic parameter, MG2 gear ratio and final-drive ratio, each (n_designs,),
+        validated and read-only (scalars are broadcast to 1-D).
+    """
 
     mg1: MotorModel
     mg2: MotorModel
@@ -132,18 +331,50 @@ class DualMotorPowertrain:
 
     @classmethod
     def from_designs(cls, mg1: MotorModel, mg2: MotorModel, designs) -> DualMotorPowertrain:
-        """From an (n, 3) array of (k, i1, i0) or a list of PlanetaryDesign."""
+        """Build the powertrain from a list of designs.
+
+        Parameters
+        ----------
+        mg1, mg2 : MotorModel
+            The motors on the sun and on the ring gear.
+        designs : array_like or sequence of PlanetaryDesign
+            An (n_designs, 3) array of (k, i1, i0) rows, or a sequence of :class:`PlanetaryDesign`.
+
+        Returns
+        -------
+        DualMotorPowertrain
+            With ``n_designs`` designs, in the given order.
+        """
         arr = np.array([[d.k, d.i1, d.i0] if hasattr(d, "k") else d for d in designs], dtype=float)
         return cls(mg1, mg2, arr[:, 0], arr[:, 1], arr[:, 2])
 
     def column(self, name: str) -> np.ndarray:
-        """A design parameter as a column (n_designs, 1), to broadcast against time steps."""
+        """A design parameter as a column, to broadcast against time steps.
+
+        Parameters
+        ----------
+        name : str
+            ``"k"``, ``"i1"`` or ``"i0"``.
+
+        Returns
+        -------
+        ndarray
+            The parameter, dimensionless, shape (n_designs, 1).
+        """
         return getattr(self, name)[:, None]
 
 
 @dataclass(frozen=True)
 class SingleMotorPowertrain:
-    """The baseline: one motor through a fixed reduction (Table 1: i0 = 8.28)."""
+    """The baseline: one motor through a fixed reduction (Table 1: i0 = 8.28).
+
+    Attributes
+    ----------
+    motor : MotorModel
+        The single motor.
+    i0 : float
+        Total reduction ratio motor -> wheels, positive.
+    """
 
     motor: MotorModel
     i0: float = SINGLE_FINAL_DRIVE
@@ -154,11 +385,28 @@ class SingleMotorPowertrain:
 
 
 def coupling_torque_capacity_nm(mg1: MotorModel, mg2: MotorModel, k, i1, omega_c, n_points: int = 61) -> np.ndarray:
-    """Largest carrier torque speed coupling can deliver at ``omega_c`` (any sign of torque), N·m.
+    """Largest carrier torque speed coupling can deliver at ``omega_c``, for either sign of torque
+    (eq. (6) at the envelopes, ω_MG2 from eq. (5)).
 
     ``max over ω1 of min((1+k)·T1_max(ω1), i1·(1+k)/k·T2_max(ω2(ω1)))`` on a grid of ω1 over
     MG1's speed range (a feasible point, so a lower bound of the true capacity); 0 where no ω1
-    keeps both motors within their maximum speeds. Arrays (n,).
+    keeps both motors within their maximum speeds.
+
+    Parameters
+    ----------
+    mg1, mg2 : MotorModel
+        The motors (their torque envelopes and MG1's maximum speed).
+    k, i1 : float or array_like
+        Planetary characteristic parameter and MG2 gear ratio, dimensionless.
+    omega_c : float or array_like
+        Carrier speed, rad/s (the three arrays broadcast and are flattened to (n,)).
+    n_points : int
+        ω_MG1 grid points over [−ω_MG1,max, ω_MG1,max].
+
+    Returns
+    -------
+    ndarray
+        Speed-coupling capacity, N·m, shape (n,).
     """
     k, i1, omega_c = (np.asarray(a, dtype=float).ravel() for a in np.broadcast_arrays(k, i1, omega_c))
     w1 = mg1.spec.max_speed_rad_s * np.linspace(-1.0, 1.0, n_points)[None, :]

@@ -49,13 +49,32 @@ class RuleBasedStrategy:
             raise InputError("strategy: split_points must be ≥ 2")
 
     def preferred_modes(self, speed_kmh: np.ndarray) -> np.ndarray:
-        """Preferred mode of each interval from its mean speed (km/h), with hysteresis; (n_steps,)."""
+        """Preferred mode of each interval from its mean speed, with hysteresis (the speed rules of Fig. 4).
+
+        Parameters
+        ----------
+        speed_kmh : ndarray
+            Mean speed of each interval, km/h, shape (n_steps,).
+
+        Returns
+        -------
+        ndarray of int
+            Preferred mode per interval (``MODE_MG1``, ``MODE_MG2`` or ``MODE_DUAL``), shape (n_steps,).
+            Feasibility and fallback are applied by the simulator.
+        """
         above_mg1 = _hysteresis_above(speed_kmh, self.mg1_max_speed_kmh, self.hysteresis_kmh)
         above_mg2 = _hysteresis_above(speed_kmh, self.mg2_max_speed_kmh, self.hysteresis_kmh)
         return np.where(above_mg2, MODE_DUAL, np.where(above_mg1, MODE_MG2, MODE_MG1))
 
     def fallback_rank(self) -> np.ndarray:
-        """rank[preferred, mode] = position of ``mode`` in the fallback order of ``preferred``."""
+        """Positions of the modes in the fallback order of each preferred mode (:data:`FALLBACK_ORDER`).
+
+        Returns
+        -------
+        ndarray of int
+            Shape (3, 3): ``rank[preferred, mode]`` is the position of ``mode`` in the order tried when
+            ``preferred`` is preferred (0 = tried first).
+        """
         rank = np.empty((3, 3), dtype=int)
         for preferred, order in FALLBACK_ORDER.items():
             rank[preferred, list(order)] = np.arange(3)

@@ -1,5 +1,6 @@
-"""Transmission design limits: the ratio bounds of eq. (15), constraints (19)-(21), and the
-maximum speed and maximum grade of a planetary design (k, i1, i0) — Table 5's columns.
+"""Transmission design limits: eqs. (13)–(14), the ratio bounds of eq. (15), the constraints of
+eqs. (19)–(21), and the maximum speed and maximum grade of a planetary design (k, i1, i0) — Table 5's
+columns — plus the (k, i1, i0) search box.
 
 One definition of each constraint serves the sizing programs, the ratios NLP, the PSO and the
 grid search; every function broadcasts over arrays of designs.
@@ -24,50 +25,142 @@ PAPER_KMH_PER_RPM_M = 0.377  # the paper's rounded constant of eq. (13), used on
 
 
 def _traction_per_torque(vehicle: Vehicle) -> float:
-    """r/η_t: wheel-torque to motor-side conversion used in (15), (19), (20), m."""
+    """r/η_t: wheel-torque to motor-side conversion used in eqs. (15), (19) and (20), m."""
     return vehicle.wheel_radius_m / vehicle.transmission_efficiency
 
 
 def grade_force_n(vehicle: Vehicle, grade_pct: float | None = None) -> float:
-    """m·g·(f·cos α + sin α) at the target grade (Table 1: 28 %), N: the road load (eq. (18) with grade)
-    without aero and inertia, as in (15) and (19)."""
+    """m·g·(f·cos α + sin α) at a grade: the road load (eq. (18) with grade) without aero and inertia,
+    as in eqs. (15) and (19).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Weight and rolling coefficient; its ``max_grade_pct`` is the default grade.
+    grade_pct : float, optional
+        Road grade, %; default the target grade (Table 1: 28 %).
+
+    Returns
+    -------
+    float
+        Force, N.
+    """
     alpha = grade_pct_to_rad(vehicle.max_grade_pct if grade_pct is None else grade_pct)
     return float(road_load_force_n(vehicle, 0.0, grade_rad=alpha, moving=True))
 
 
 def ratio_bounds(vehicle: Vehicle, max_torque_nm: float, max_speed_rpm: float) -> tuple[float, float]:
-    """Eq. (15): total-ratio interval [grade limit, top-speed limit] for one motor."""
+    """Eq. (15): total-ratio interval [grade limit, top-speed limit] for one motor.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Weight, road load, wheel radius, η_t and the targets ``max_grade_pct`` and ``max_speed_kmh``.
+    max_torque_nm : float
+        The motor's maximum torque T_max, N·m.
+    max_speed_rpm : float
+        The motor's maximum speed n_max, rpm.
+
+    Returns
+    -------
+    low : float
+        Smallest total ratio motor -> wheels that climbs the target grade (no aero), dimensionless.
+    high : float
+        Largest total ratio that reaches the top speed at n_max (exact eq. (13) constant), dimensionless.
+    """
     low = grade_force_n(vehicle) * _traction_per_torque(vehicle) / max_torque_nm
     high = KMH_PER_RPM_M * max_speed_rpm * vehicle.wheel_radius_m / vehicle.max_speed_kmh
     return low, high
 
 
 def min_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC) -> float:
-    """Lower bound of i0·(1+k) from (19): MG1 alone climbs the target grade (eq. (15)'s grade limit for MG1)."""
+    """Lower bound of i0·(1+k) from eq. (19): MG1 alone climbs the target grade (eq. (15)'s grade limit for
+    MG1).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle and its grade target.
+    mg1 : MotorSpec
+        MG1's spec (maximum torque and speed).
+
+    Returns
+    -------
+    float
+        Smallest MG1-mode total ratio i0·(1+k), dimensionless.
+    """
     return ratio_bounds(vehicle, mg1.max_torque_nm, mg1.max_speed_rpm)[0]
 
 
 def adhesion_force_n(vehicle: Vehicle) -> float:
-    """``F_Z·φ`` of (20): the driven axle's share of the weight times the adhesion coefficient, N."""
+    """``F_Z·φ`` of eq. (20): the driven axle's share of the weight times the adhesion coefficient.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Weight, ``driven_axle_load_share`` and ``adhesion_coefficient``.
+
+    Returns
+    -------
+    float
+        Largest tractive force the road transmits, N.
+    """
     return vehicle.driven_axle_load_share * vehicle.weight_n * vehicle.adhesion_coefficient
 
 
 def max_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC) -> float:
-    """Upper bound of i0·(1+k) from (20): MG1's peak tractive force stays below adhesion
-    ``F_Z·φ`` (F_Z = driven-axle share of the weight)."""
+    """Upper bound of i0·(1+k) from eq. (20): MG1's peak tractive force stays below adhesion
+    ``F_Z·φ`` (F_Z = driven-axle share of the weight).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Weight, adhesion, wheel radius and η_t.
+    mg1 : MotorSpec
+        MG1's spec (maximum torque).
+
+    Returns
+    -------
+    float
+        Largest MG1-mode total ratio i0·(1+k), dimensionless.
+    """
     return adhesion_force_n(vehicle) * _traction_per_torque(vehicle) / mg1.max_torque_nm
 
 
 def climb_force_n(vehicle: Vehicle) -> float:
     """Bracket of eq. (14): ``m·g·(f·cos α + sin α) + C_D·A·u_i²/21.15`` at the target grade and
-    climbing speed (Table 1: 28 % at 20 km/h), N — the road load of eq. (18) with a = 0."""
+    climbing speed (Table 1: 28 % at 20 km/h) — the road load of eq. (18) with a = 0.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Road-load coefficients and the targets ``max_grade_pct`` and ``grade_speed_kmh``.
+
+    Returns
+    -------
+    float
+        Climbing force, N.
+    """
     alpha = grade_pct_to_rad(vehicle.max_grade_pct)
     return float(road_load_force_n(vehicle, kmh_to_ms(vehicle.grade_speed_kmh), grade_rad=alpha))
 
 
 def mg1_min_torque_nm(vehicle: Vehicle, total_ratio):
     """Eq. (14): smallest MG1 peak torque that climbs the target grade at ``grade_speed_kmh``
-    through the MG1-mode total ratio ``i_MGX = i0·(1+k)``, N·m: ``F_climb·r/(i_MGX·η_t)``."""
+    through the MG1-mode total ratio ``i_MGX = i0·(1+k)``: ``F_climb·r/(i_MGX·η_t)``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Road load, wheel radius, η_t and the grade targets.
+    total_ratio : float or array_like
+        MG1-mode total ratio i_MGX = i0·(1+k), dimensionless, any shape.
+
+    Returns
+    -------
+    ndarray
+        Minimum MG1 peak torque, N·m, same shape as ``total_ratio``.
+    """
     return climb_force_n(vehicle) * _traction_per_torque(vehicle) / np.asarray(total_ratio, dtype=float)
 
 
@@ -75,7 +168,7 @@ def coupled_max_speed_kmh(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC
                           kmh_per_rpm_m: float = KMH_PER_RPM_M):
     """Kinematic top speed in speed coupling, both motors at maximum speed (Willis, eq. (5)), km/h.
 
-    ``u = 0.377·r·(n1/(1+k) + k·n2/(i1·(1+k)))/i0`` — the right-hand side of (21) solved for u.
+    ``u = 0.377·r·(n1/(1+k) + k·n2/(i1·(1+k)))/i0`` — the right-hand side of eq. (21) solved for u.
 
     Parameters
     ----------
@@ -100,11 +193,25 @@ def coupled_max_speed_kmh(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC
 
 
 def constraint_values(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC):
-    """Constraints (19)-(21) as ``g ≤ 0`` (dimensionless, scaled by their bound), shape (..., 3).
+    """The constraints of eqs. (19)–(21) as ``g ≤ 0``, each scaled by its bound.
 
-    (19) grade: ``min_ratio − i0·(1+k) ≤ 0``; (20) adhesion: ``i0·(1+k) − max_ratio ≤ 0``;
-    (21) top speed: ``u_max − coupled_max_speed ≤ 0``.
-    Symbolic (CasADi) k, i1, i0 pass through: the result is then the column ``vertcat(g19, g20, g21)``.
+    Eq. (19) grade: ``min_ratio − i0·(1+k) ≤ 0``; eq. (20) adhesion: ``i0·(1+k) − max_ratio ≤ 0``;
+    eq. (21) top speed: ``u_max − coupled_max_speed ≤ 0``.
+
+    Parameters
+    ----------
+    k, i1, i0 : array_like or CasADi expression
+        Design parameters, dimensionless (broadcast). Symbolic (CasADi) values pass through.
+    vehicle : Vehicle
+        The vehicle and its targets.
+    mg1, mg2 : MotorSpec
+        The motors' specs (maximum torque and speeds).
+
+    Returns
+    -------
+    ndarray or CasADi expression
+        ``(g19, g20, g21)``, dimensionless, shape ``broadcast(k, i1, i0).shape + (3,)``; for CasADi
+        arguments the column ``vertcat(g19, g20, g21)``.
     """
     k, i1, i0 = _as_arrays(k, i1, i0)
     total = i0 * (1 + k)
@@ -132,40 +239,128 @@ def _as_arrays(*values):
 
 
 def is_feasible(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC, tol: float = 1e-12):
-    """True where (19)-(21) and the k bounds hold."""
+    """True where the constraints of eqs. (19)–(21) and the k bounds hold.
+
+    Parameters
+    ----------
+    k, i1, i0 : array_like
+        Design parameters, dimensionless (broadcast).
+    vehicle : Vehicle
+        The vehicle and its targets.
+    mg1, mg2 : MotorSpec
+        The motors' specs.
+    tol : float
+        Allowed violation of the scaled constraints, dimensionless.
+
+    Returns
+    -------
+    ndarray of bool
+        Feasibility of each design, in the broadcast shape of (k, i1, i0).
+    """
     k_arr = np.asarray(k, dtype=float)
     in_bounds = (k_arr >= K_BOUNDS[0]) & (k_arr <= K_BOUNDS[1])
     return in_bounds & np.all(constraint_values(k, i1, i0, vehicle, mg1, mg2) <= tol, axis=-1)
 
 
 def grade_from_force(vehicle: Vehicle, force_n):
-    """Steepest grade (%) where ``m·g·(f·cos α + sin α) = force_n`` (no aero, as in eq. (19))."""
+    """Steepest grade where ``m·g·(f·cos α + sin α) = force_n`` (no aero, as in eq. (19)).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Weight and rolling coefficient.
+    force_n : float or array_like
+        Available tractive force, N, any shape.
+
+    Returns
+    -------
+    ndarray
+        Grade, % (100·tan α), same shape; forces beyond the reachable range are clipped.
+    """
     f = vehicle.rolling_coefficient
     x = np.clip(np.asarray(force_n, dtype=float) / (vehicle.weight_n * np.hypot(1.0, f)), -1.0, 1.0)
     return rad_to_grade_pct(np.arcsin(x) - np.arctan(f))
 
 
 def mg1_max_grade_pct(k, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC):
-    """Maximum grade in MG1 mode at MG1's stall torque (eq. (2)), %: Table 5's climbing grade.
+    """Maximum grade in MG1 mode at MG1's stall torque (eq. (2)): Table 5's climbing grade.
 
     Speed coupling cannot exceed it (its carrier torque is capped by MG1's share, eq. (6)); MG2 mode
-    can when ``i1/k > T_MG1,max/T_MG2,max`` — :mod:`solvers.performance` takes the best mode."""
+    can when ``i1/k > T_MG1,max/T_MG2,max`` — :mod:`solvers.performance` takes the best mode.
+
+    Parameters
+    ----------
+    k, i0 : array_like
+        Planetary characteristic parameter and final-drive ratio, dimensionless (broadcast).
+    vehicle : Vehicle
+        Weight, rolling coefficient, wheel radius and η_t.
+    mg1 : MotorSpec
+        MG1's spec (maximum torque).
+
+    Returns
+    -------
+    ndarray
+        Maximum grade, %, in the broadcast shape.
+    """
     force = mg1.max_torque_nm * mg1_ratio(k, i0) / _traction_per_torque(vehicle)
     return grade_from_force(vehicle, force)
 
 
 def single_max_speed_kmh(vehicle: Vehicle, spec: MotorSpec, ratio: float = SINGLE_FINAL_DRIVE) -> float:
-    """Kinematic top speed of the single-motor car (eq. (13) at the maximum speed), km/h."""
+    """Kinematic top speed of the single-motor car (eq. (13) at the maximum speed).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Wheel radius.
+    spec : MotorSpec
+        The motor's spec (maximum speed).
+    ratio : float
+        Total reduction ratio, dimensionless (Table 1: 8.28).
+
+    Returns
+    -------
+    float
+        Top speed, km/h.
+    """
     return float(spec.max_speed_rpm * speed_ratio_kmh_per_rpm(vehicle, ratio))
 
 
 def speed_ratio_kmh_per_rpm(vehicle: Vehicle, total_ratio):
-    """Eq. (13): vehicle speed per motor rpm for a total ratio, ``u = 0.377·r·n/i`` (km/h/rpm)."""
+    """Eq. (13): vehicle speed per motor rpm for a total ratio, ``u = 0.377·r·n/i``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Wheel radius r.
+    total_ratio : float or array_like
+        Total ratio motor -> wheels i, dimensionless, any shape.
+
+    Returns
+    -------
+    ndarray
+        Speed per motor speed, km/h per rpm, same shape (exact constant :data:`KMH_PER_RPM_M`).
+    """
     return KMH_PER_RPM_M * vehicle.wheel_radius_m / np.asarray(total_ratio, dtype=float)
 
 
 def motor_rpm_at(vehicle: Vehicle, speed_kmh, total_ratio):
-    """Eq. (13) solved for n: motor speed (rpm) at a vehicle speed (km/h) through ``total_ratio``."""
+    """Eq. (13) solved for n: motor speed at a vehicle speed through ``total_ratio``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Wheel radius.
+    speed_kmh : float or array_like
+        Vehicle speed u, km/h.
+    total_ratio : float or array_like
+        Total ratio motor -> wheels, dimensionless (broadcast against ``speed_kmh``).
+
+    Returns
+    -------
+    ndarray
+        Motor speed n, rpm, in the broadcast shape.
+    """
     return np.asarray(speed_kmh, dtype=float) / speed_ratio_kmh_per_rpm(vehicle, total_ratio)
 
 
@@ -203,34 +398,66 @@ def mg2_ratio(k, i1, i0):
 
 @dataclass(frozen=True)
 class SearchBox:
-    """Bounds of (k, i1, i0) for the PSO and the grid, with where each comes from."""
+    """Bounds of (k, i1, i0) for the PSO and the grid, with where each comes from.
+
+    Attributes
+    ----------
+    lower, upper : ndarray
+        Lower and upper bounds of (k, i1, i0), dimensionless, shape (3,).
+    notes : dict of str to str
+        For each of ``"k"``, ``"i1"``, ``"i0"``: the origin of its bounds.
+    """
 
     lower: np.ndarray  # (3,)
     upper: np.ndarray
     notes: dict[str, str]
 
     def as_dict(self) -> dict:
+        """The bounds as a JSON-ready mapping.
+
+        Returns
+        -------
+        dict
+            ``{"k": [lo, hi], "i1": [lo, hi], "i0": [lo, hi]}`` (floats; the notes are left out).
+        """
         return {name: [float(lo), float(hi)] for name, lo, hi in zip(("k", "i1", "i0"), self.lower, self.upper,
                                                                       strict=True)}
 
 
 def search_box(vehicle: Vehicle | None = None, mg1=MG1_SPEC, mg2=MG2_SPEC) -> SearchBox:
-    """The (k, i1, i0) box, derived from the structural k range, eq. (15) and (19)-(21).
+    """The (k, i1, i0) box, derived from the structural k range, eq. (15) and eqs. (19)–(21).
 
     * k ∈ K_BOUNDS = [1.5, 4] (section 3.3.1).
-    * i0: (19)-(20) confine the MG1-mode ratio ``i0·(1+k)`` to [grade bound, adhesion bound]; over
+    * i0: eqs. (19)–(20) confine the MG1-mode ratio ``i0·(1+k)`` to [grade bound, adhesion bound]; over
       k ∈ [1.5, 4] that gives ``i0 ∈ [ratio_lo/(1+k_max), ratio_hi/(1+k_min)]``.
-    * i1, upper: (21) — the top speed in speed coupling falls with i1 — at the box's most lenient
+    * i1, upper: eq. (21) — the top speed in speed coupling falls with i1 — at the box's most lenient
       corner (k_max, smallest i0).
     * i1, lower: eq. (15)'s grade end applied to MG2 mode (MG2 alone could climb the target grade
       through ``i0·i1·(1+k)/k``) at the corner where that allows the smallest i1 (k_min, largest i0).
-      This is a bound of the box only; the problem's constraints stay (19)-(21).
+      This is a bound of the box only; the problem's constraints stay eqs. (19)–(21).
+
+    Parameters
+    ----------
+    vehicle : Vehicle, optional
+        The vehicle and its targets; default ``Vehicle()`` (Table 1).
+    mg1, mg2 : MotorSpec
+        The motors' specs.
+
+    Returns
+    -------
+    SearchBox
+        Lower and upper bounds of (k, i1, i0) and their origins.
+
+    Raises
+    ------
+    InputError
+        If MG1 alone already exceeds the top-speed target, so eq. (21) gives no i1 bound.
     """
     vehicle = vehicle or Vehicle()
     k_lo, k_hi = K_BOUNDS
     ratio_lo, ratio_hi = min_mg1_ratio(vehicle, mg1), max_mg1_ratio(vehicle, mg1)
     i0_lo, i0_hi = ratio_lo / (1.0 + k_hi), ratio_hi / (1.0 + k_lo)
-    # (21): u_max(i1) = a + b/i1 (eq. (5) with both motors at top speed); solve u_max(i1) = target
+    # eq. (21): u_max(i1) = a + b/i1 (eq. (5) with both motors at top speed); solve u_max(i1) = target
     a = float(coupled_max_speed_kmh(k_hi, np.inf, i0_lo, vehicle, mg1, mg2))
     b = float(coupled_max_speed_kmh(k_hi, 1.0, i0_lo, vehicle, mg1, mg2)) - a
     if vehicle.max_speed_kmh <= a:

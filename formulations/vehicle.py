@@ -1,7 +1,7 @@
-"""The target vehicle (Table 1), its road load, and the sizing equations (7)-(12) of the study.
+"""The target vehicle (Table 1), its road load, and the sizing equations, eqs. (7)–(12), of the study.
 
-One road-load function serves every equation that needs a tractive force: the demand-power
-equations (7)-(9), the battery sizing (11), the PSO objective (18) and the simulation. In SI,
+One road-load function serves every equation that needs a tractive force: the demand power of
+eqs. (7)–(9), the battery sizing of eq. (11), the PSO objective's eq. (18) and the simulation. In SI,
 ``½·ρ·C_D·A·v²`` with ``ρ = 2·3.6²/21.15`` equals the paper's ``C_D·A·u²/21.15`` (u in km/h).
 """
 
@@ -20,7 +20,48 @@ AIR_DENSITY_PAPER_KG_M3 = 2.0 * KMH_PER_MS**2 / 21.15  # ≈ 1.2255; reproduces 
 
 @dataclass(frozen=True)
 class Vehicle:
-    """Vehicle parameters and performance targets (Table 1 of the study; SI units)."""
+    """Vehicle parameters and performance targets (Table 1 of the study; SI units).
+
+    Attributes
+    ----------
+    mass_kg : float
+        Full-load mass m, kg.
+    frontal_area_m2 : float
+        Frontal (windward) area A, m².
+    drag_coefficient : float
+        Air-drag coefficient C_D, dimensionless.
+    rolling_coefficient : float
+        Rolling-resistance coefficient f, dimensionless, in [0, 0.1].
+    wheel_radius_m : float
+        Tyre rolling radius r, m.
+    transmission_efficiency : float
+        Transmission efficiency η_t, in (0, 1].
+    rotating_mass_factor : float
+        Rotating-mass correction coefficient δ, in [1, 2].
+    air_density_kg_m3 : float
+        Air density ρ, kg/m³; the default :data:`AIR_DENSITY_PAPER_KG_M3` reproduces the paper's
+        ``C_D·A·u²/21.15``.
+    gravity_m_s2 : float
+        Gravitational acceleration g, m/s².
+    max_speed_kmh : float
+        Top-speed target u_amax, km/h.
+    accel_targets : tuple of (float, float)
+        Acceleration targets from standstill as (final speed u_m in km/h, time t_m in s) pairs.
+    max_grade_pct : float
+        Gradeability target, % (100·tan α_max), in [0, 100].
+    grade_speed_kmh : float
+        Speed u_i at which the grade target is climbed, km/h.
+    cruise_speed_kmh : float
+        Cruise speed u_a of the range target, km/h.
+    cruise_range_km : float
+        Range target S at the cruise speed, km.
+    driven_axle_load_share : float
+        Share of the weight on the driven (front) axle, in (0, 1]: ``F_Z = share·m·g`` in eq. (20).
+    adhesion_coefficient : float
+        Road adhesion coefficient φ of eq. (20), dimensionless.
+    auxiliary_power_w : float
+        Constant auxiliary electrical load drawn from the battery at every step, W, ≥ 0 (not in the paper).
+    """
 
     mass_kg: float = 1750.0
     frontal_area_m2: float = 2.35
@@ -38,7 +79,7 @@ class Vehicle:
     grade_speed_kmh: float = 20.0
     cruise_speed_kmh: float = 60.0
     cruise_range_km: float = 480.0
-    # front-axle share of the weight and road adhesion coefficient used by constraint (20)
+    # front-axle share of the weight and road adhesion coefficient used by the constraint of eq. (20)
     driven_axle_load_share: float = 0.5
     adhesion_coefficient: float = 0.75
     # constant auxiliary electrical load (HVAC, 12 V DC/DC, ...), W; drawn from the battery at every step,
@@ -90,14 +131,39 @@ class Vehicle:
         return self.drag_coefficient * self.frontal_area_m2
 
     def as_dict(self) -> dict:
+        """The parameters as a plain mapping.
+
+        Returns
+        -------
+        dict
+            Field name -> value, for every field (units as in the names).
+        """
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def road_load_force_n(vehicle: Vehicle, speed_ms, accel_ms2=0.0, grade_rad=0.0, moving=None):
-    """Tractive force at the wheels, N (positive = propulsion needed). Eq. (18)'s bracket.
+    """Tractive force at the wheels (eq. (18)'s bracket), positive when propulsion is needed.
 
     ``F = m·g·(f·cos α + sin α) + ½·ρ·C_D·A·v² + δ·m·a``; rolling and grade act only while
-    ``moving`` (default: ``speed_ms > 0``). Arrays broadcast.
+    ``moving``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Mass, road-load coefficients and air density.
+    speed_ms : float or array_like
+        Vehicle speed v, m/s.
+    accel_ms2 : float or array_like
+        Acceleration a, m/s².
+    grade_rad : float or array_like
+        Road angle α, rad.
+    moving : bool or array_like of bool, optional
+        Where rolling resistance and grade act; default ``speed_ms > 0``.
+
+    Returns
+    -------
+    ndarray
+        Tractive force F, N, in the broadcast shape of the arguments.
     """
     v = np.asarray(speed_ms, dtype=float)
     if moving is None:
@@ -111,7 +177,18 @@ def road_load_force_n(vehicle: Vehicle, speed_ms, accel_ms2=0.0, grade_rad=0.0, 
 
 
 def p_max_top_speed_w(vehicle: Vehicle) -> float:
-    """Eq. (7): power to cruise at the maximum speed on the level, W (at the motor, /η_t)."""
+    """Eq. (7): power to cruise at the maximum speed on the level (at the motor, divided by η_t).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Road-load coefficients, η_t and the target ``max_speed_kmh``.
+
+    Returns
+    -------
+    float
+        P_max1, W.
+    """
     v = kmh_to_ms(vehicle.max_speed_kmh)
     return float(v * road_load_force_n(vehicle, v) / vehicle.transmission_efficiency)
 
@@ -119,8 +196,33 @@ def p_max_top_speed_w(vehicle: Vehicle) -> float:
 def p_max_acceleration_w(
     vehicle: Vehicle, final_speed_kmh: float, time_s: float, step_s: float = 0.1, exponent: float = 0.5
 ) -> float:
-    """Eq. (8): power at the end of an acceleration to ``final_speed_kmh`` in ``time_s``, W.
+    """Eq. (8): power at the end of an acceleration from standstill to ``final_speed_kmh`` in ``time_s``.
 
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Mass, δ, road-load coefficients and η_t.
+    final_speed_kmh : float
+        Final speed u_m, km/h.
+    time_s : float
+        Acceleration time t_m, s.
+    step_s : float
+        The time step dt of eq. (8), s; ``0 < step_s < time_s``.
+    exponent : float
+        The fitting coefficient x of the speed profile, dimensionless.
+
+    Returns
+    -------
+    float
+        P_max2 for this target, W (at the motor, divided by η_t).
+
+    Raises
+    ------
+    InputError
+        Unless ``0 < step_s < time_s``.
+
+    Notes
+    -----
     The speed profile is ``u(t) = u_m·(t/t_m)^x`` (x = 0.5, the paper's fitting coefficient); the
     inertia term is the paper's ``δ·m·v_m²·[1 − ((t_m − dt)/t_m)^x]/dt``. The paper does not state
     dt; ``step_s = 0.1 s`` reproduces its 77.5 kW. Rolling and aero at u_m are added.
@@ -137,7 +239,18 @@ def p_max_acceleration_w(
 
 
 def p_max_grade_w(vehicle: Vehicle) -> float:
-    """Eq. (9): power to climb the maximum grade at ``grade_speed_kmh``, W."""
+    """Eq. (9): power to climb the maximum grade at ``grade_speed_kmh`` (at the motor, divided by η_t).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Road-load coefficients, η_t and the targets ``max_grade_pct`` and ``grade_speed_kmh``.
+
+    Returns
+    -------
+    float
+        P_max3, W.
+    """
     v = kmh_to_ms(vehicle.grade_speed_kmh)
     alpha = grade_pct_to_rad(vehicle.max_grade_pct)
     return float(v * road_load_force_n(vehicle, v, grade_rad=alpha) / vehicle.transmission_efficiency)
@@ -154,8 +267,21 @@ class PowerSizing:
 
 
 def size_power(vehicle: Vehicle, rounding_w: float = 10e3) -> PowerSizing:
-    """Eqs. (7)-(10): demand power; the design value rounds the maximum up to a multiple of
-    ``rounding_w`` (10 kW: 77.5 -> 80 kW as in the paper)."""
+    """Eqs. (7)–(10): demand power; the design value rounds the maximum up to a multiple of
+    ``rounding_w`` (10 kW: 77.5 -> 80 kW as in the paper).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle and its targets (all ``accel_targets`` are evaluated; the largest counts).
+    rounding_w : float
+        Rounding step of the design value, W.
+
+    Returns
+    -------
+    PowerSizing
+        P_max1, P_max2, P_max3 and the rounded P_max of eq. (10), W.
+    """
     p1 = p_max_top_speed_w(vehicle)
     p2 = max(p_max_acceleration_w(vehicle, u, t) for u, t in vehicle.accel_targets)
     p3 = p_max_grade_w(vehicle)
@@ -163,7 +289,18 @@ def size_power(vehicle: Vehicle, rounding_w: float = 10e3) -> PowerSizing:
 
 
 def cruise_energy_j(vehicle: Vehicle) -> float:
-    """Eq. (11): battery energy for the range at constant cruise speed, J."""
+    """Eq. (11): battery energy W_1 for the range at constant cruise speed (at the motor, divided by η_t).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Road-load coefficients, η_t and the targets ``cruise_speed_kmh`` and ``cruise_range_km``.
+
+    Returns
+    -------
+    float
+        Energy W_1, J.
+    """
     v = kmh_to_ms(vehicle.cruise_speed_kmh)
     power_w = v * float(road_load_force_n(vehicle, v)) / vehicle.transmission_efficiency
     return power_w * (vehicle.cruise_range_km * 1e3 / v)
@@ -171,7 +308,19 @@ def cruise_energy_j(vehicle: Vehicle) -> float:
 
 @dataclass(frozen=True)
 class BatterySizing:
-    """Result of eqs. (11)–(12)."""
+    """Result of eqs. (11)–(12).
+
+    Attributes
+    ----------
+    energy_required_j : float
+        W_1 of eq. (11), J.
+    pack_voltage_v : float
+        Pack voltage U, V.
+    capacity_required_ah : float
+        Smallest capacity C with ``U·C·ζ_SOC ≥ W_1`` (eq. (12)), A·h.
+    capacity_ah : float
+        Chosen capacity, A·h: ``capacity_required_ah`` rounded up to ``rounding_ah``.
+    """
 
     energy_required_j: float
     pack_voltage_v: float
@@ -182,8 +331,30 @@ class BatterySizing:
 def size_battery(
     vehicle: Vehicle, pack_voltage_v: float = 360.0, soc_window: float = 0.9, rounding_ah: float = 5.0
 ) -> BatterySizing:
-    """Eqs. (11)-(12): ``U·C·ζ_SOC ≥ W_1`` with U = 360 V (98 × 3.7 V, as the paper rounds it) and
-    ζ_SOC = 0.9; the chosen capacity rounds up to a multiple of ``rounding_ah`` (141.2 -> 145 Ah)."""
+    """Eqs. (11)–(12): ``U·C·ζ_SOC ≥ W_1`` with U = 360 V (98 × 3.7 V, as the paper rounds it) and
+    ζ_SOC = 0.9; the chosen capacity rounds up to a multiple of ``rounding_ah`` (141.2 -> 145 Ah).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle and its cruise range target.
+    pack_voltage_v : float
+        Pack voltage U, V, > 0.
+    soc_window : float
+        Usable share of the capacity ζ_SOC, in (0, 1].
+    rounding_ah : float
+        Rounding step of the chosen capacity, A·h.
+
+    Returns
+    -------
+    BatterySizing
+        Required energy, voltage, required and chosen capacity.
+
+    Raises
+    ------
+    InputError
+        If ``pack_voltage_v`` or ``soc_window`` is out of range.
+    """
     if not pack_voltage_v > 0:
         raise InputError(f"battery sizing: pack_voltage_v must be > 0 V, got {pack_voltage_v!r}")
     if not 0 < soc_window <= 1:
@@ -194,5 +365,18 @@ def size_battery(
 
 
 def round_up(value: float, step: float) -> float:
-    """Smallest multiple of ``step`` that is ≥ ``value`` (tolerant to float noise)."""
+    """Smallest multiple of ``step`` that is ≥ ``value`` (tolerant to float noise).
+
+    Parameters
+    ----------
+    value : float
+        The value to round, any unit.
+    step : float
+        The rounding step, same unit, > 0.
+
+    Returns
+    -------
+    float
+        ``step·ceil(value/step − 1e-9)``, same unit.
+    """
     return step * math.ceil(value / step - 1e-9)

@@ -17,13 +17,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from formulations.battery import CELLS, BatteryPack, load_cell
+from formulations.battery import BatteryPack
 from formulations.design import K_BOUNDS, PlanetaryDesign
 from formulations.errors import InputError
-from formulations.motor import DEFAULT_MOTOR_MODEL, MOTOR_MODELS, MotorSpec, make_motor
+from formulations.motor import MAP_SCALINGS, MotorSpec
 from formulations.strategy import SPLIT_METHODS, RuleBasedStrategy
 from formulations.units import W_PER_KW
 from formulations.vehicle import Vehicle
+from iotools.components import CELLS, DEFAULT_MOTOR_MODEL, MOTOR_MODELS, load_cell, make_motor
 from iotools.paths import DATA_DIR
 
 CONFIG_DIR = DATA_DIR / "configs"
@@ -33,8 +34,23 @@ INF = math.inf
 
 @dataclass(frozen=True)
 class Key:
-    """Schema of one key: type, allowed range for numbers (``lo ≤ v ≤ hi``, or ``lo < v ≤ hi`` with
-    ``open_lo``), allowed choices (strings) and what a non-number should be, for messages."""
+    """Schema of one configuration key.
+
+    Attributes
+    ----------
+    kind : type or tuple of type
+        Required Python type of the value (an ``int`` is accepted for a ``float`` key).
+    lo, hi : float
+        Allowed range of a number: ``lo ≤ v ≤ hi``, or ``lo < v ≤ hi`` with ``open_lo``; in the key's own unit.
+    open_lo : bool
+        Exclude ``lo`` from the range.
+    choices : tuple of str
+        Allowed values of a string key (empty: any string).
+    what : str
+        What a non-number should be, for messages (e.g. ``"a list of [km/h, s] pairs"``).
+    required : bool
+        False for optional keys (e.g. a motor's ``map_file``), which may be absent.
+    """
 
     kind: type | tuple[type, ...]
     lo: float = -INF
@@ -42,8 +58,16 @@ class Key:
     open_lo: bool = False
     choices: tuple[str, ...] = ()
     what: str = ""
+    required: bool = True
 
     def describe(self) -> str:
+        """Describe the allowed values, for error messages.
+
+        Returns
+        -------
+        str
+            E.g. ``"a number in (0, inf)"``, ``"one of grid, ..."`` or ``"true or false"``.
+        """
         if self.choices:
             return "one of " + ", ".join(self.choices)
         if self.kind in (float, int):
@@ -68,6 +92,10 @@ _MOTOR_MODEL_CHOICES = (DEFAULT_MOTOR_MODEL, *(m for m in MOTOR_MODELS if m != D
 _MOTOR = {
     "rated_power_kw": _pos(), "peak_power_kw": _pos(), "rated_torque_nm": _pos(), "max_torque_nm": _pos(),
     "rated_speed_rpm": _pos(), "max_speed_rpm": _pos(), "rotor_inertia_kg_m2": Key(float, 0.0, 10.0),
+    # optional: the motor's own loss map (iotools.motor_map), paths relative to the config file
+    "map_file": Key(str, what="a map CSV path", required=False),
+    "envelope_file": Key(str, what="an envelope CSV path", required=False),
+    "map_scaling": Key(str, choices=MAP_SCALINGS, required=False),
 }
 SCHEMA: dict[str, dict[str, Key]] = {
     "vehicle": {
@@ -80,7 +108,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "driven_axle_load_share": Key(float, 0.0, 1.0, True), "adhesion_coefficient": Key(float, 0.0, 2.0, True),
         "auxiliary_power_kw": Key(float, 0.0, 50.0),
     },
-    "motors": {"model": Key(str, choices=_MOTOR_MODEL_CHOICES)},
+    "motors": {"model": Key(str, choices=_MOTOR_MODEL_CHOICES), "loss_scale": Key(float, 0.0, 100.0)},
     "motors.mg1": _MOTOR, "motors.mg2": _MOTOR, "motors.baseline": _MOTOR,
     "battery": {
         "cell": Key(str, choices=tuple(CELLS)), "n_series": Key(int, 1, 1000),
@@ -148,6 +176,23 @@ def _check(section: str, key: str, value: Any, source: str) -> Any:
 
 
 def read_toml(path: Path) -> dict:
+    """Read one TOML configuration file.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+
+    Returns
+    -------
+    dict
+        The parsed TOML (tables as nested dicts), not yet checked against :data:`SCHEMA`.
+
+    Raises
+    ------
+    InputError
+        If the file is missing, not UTF-8 or not valid TOML.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: config file not found")
@@ -162,21 +207,122 @@ def read_toml(path: Path) -> dict:
 
 @dataclass(frozen=True)
 class Config:
-    """Validated settings: ``values[section][key]`` and where each came from."""
+    """Validated settings and where each came from.
+
+    Attributes
+    ----------
+    values : dict of dict
+        ``values[section][key]``, checked against :data:`SCHEMA`; units as in the key names
+        (``mass_kg``, ``peak_power_kw``, ...).
+    sources : dict of dict
+        ``sources[section][key]``: the file (or ``--set section.key``) that set the value.
+    """
 
     values: dict[str, dict[str, Any]]
     sources: dict[str, dict[str, str]]
 
     def section(self, name: str) -> dict[str, Any]:
+        """Return the keys of one section.
+
+        Parameters
+        ----------
+        name : str
+            Section name, e.g. ``"vehicle"`` or ``"motors.mg1"``.
+
+        Returns
+        -------
+        dict
+            A copy of ``values[name]`` (empty if the section is absent).
+        """
         return dict(self.values.get(name, {}))
 
     def get(self, section: str, key: str) -> Any:
+        """Return one value.
+
+        Parameters
+        ----------
+        section : str
+            Section name.
+        key : str
+            Key in the section.
+
+        Returns
+        -------
+        object
+            ``values[section][key]``; a ``KeyError`` if it is absent.
+        """
         return self.values[section][key]
+
+    def is_default(self, section: str, key: str) -> bool:
+        """Tell whether a value comes from the shipped defaults (data/configs).
+
+        Parameters
+        ----------
+        section : str
+            Section name.
+        key : str
+            Key in the section.
+
+        Returns
+        -------
+        bool
+            True when the value comes from ``data/configs`` (or has no recorded source), False when a user's
+            file, ``--set`` or :meth:`with_values` set it.
+        """
+        source = self.sources.get(section, {}).get(key, "")
+        return Path(source).parent == CONFIG_DIR if source else True
+
+    def with_values(self, values: dict[str, dict[str, Any]], source: str) -> Config:
+        """Return a copy with some values replaced.
+
+        Parameters
+        ----------
+        values : dict of dict
+            ``values[section][key]`` to set; each is checked against :data:`SCHEMA`.
+        source : str
+            Where the new values come from (e.g. a study that chose them), recorded in ``sources``.
+
+        Returns
+        -------
+        Config
+            The new configuration; ``self`` is unchanged.
+
+        Raises
+        ------
+        InputError
+            If a section, key or value is not allowed by the schema.
+        """
+        new_values = {s: dict(items) for s, items in self.values.items()}
+        new_sources = {s: dict(items) for s, items in self.sources.items()}
+        for section, items in values.items():
+            for key, value in items.items():
+                new_values.setdefault(section, {})[key] = _check(section, key, copy.deepcopy(value), source)
+                new_sources.setdefault(section, {})[key] = source
+        return Config(new_values, new_sources)
 
 
 def load_config(files: list[str | Path] | tuple = (), overrides: list[str] | tuple = ()) -> Config:
-    """Defaults (data/configs) <- user ``files`` in order <- ``overrides`` ("section.key=value", TOML
-    values). Raises :class:`InputError` naming the file and key on any problem."""
+    """Load the configuration: shipped defaults, then the user's files, then the overrides.
+
+    Parameters
+    ----------
+    files : list of str or Path
+        User TOML files (``--config FILE``), applied in order over the defaults of ``data/configs``.
+    overrides : list of str
+        ``"section.key=value"`` strings (``--set``), applied last; the value is parsed as TOML, else
+        taken as a bare string.
+
+    Returns
+    -------
+    Config
+        Every key of :data:`SCHEMA`, checked, with its source.
+
+    Raises
+    ------
+    InputError
+        On any unknown section or key, wrong type, out-of-range or missing value; the message names the
+        file and the key.
+    """
     merged: dict[str, dict[str, tuple[Any, str]]] = {}
     for path in [CONFIG_DIR / f for f in DEFAULT_FILES] + [Path(f) for f in files]:
         for section, items in _flatten(read_toml(path), str(path)).items():
@@ -198,7 +344,7 @@ def load_config(files: list[str | Path] | tuple = (), overrides: list[str] | tup
             values.setdefault(section, {})[key] = _check(section, key, copy.deepcopy(value), source)
             sources.setdefault(section, {})[key] = source
     for section, schema in SCHEMA.items():
-        missing = [k for k in schema if k not in values.get(section, {})]
+        missing = [k for k, key in schema.items() if key.required and k not in values.get(section, {})]
         if missing:
             raise InputError(f"config: [{section}] is missing required key(s) {', '.join(missing)}")
     return Config(values, sources)
@@ -206,6 +352,23 @@ def load_config(files: list[str | Path] | tuple = (), overrides: list[str] | tup
 
 # ----------------------------------------------------------------------------- builders
 def build_vehicle(cfg: Config) -> Vehicle:
+    """Build the vehicle of the ``[vehicle]`` section (the paper's Table 1).
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration.
+
+    Returns
+    -------
+    Vehicle
+        The vehicle; ``auxiliary_power_kw`` is converted to ``auxiliary_power_w``, W.
+
+    Raises
+    ------
+    InputError
+        If the values are inconsistent; the message names the files of the section.
+    """
     v = cfg.section("vehicle")
     v["accel_targets"] = tuple(tuple(float(x) for x in pair) for pair in v["accel_targets"])
     v["auxiliary_power_w"] = v.pop("auxiliary_power_kw") * W_PER_KW
@@ -213,7 +376,25 @@ def build_vehicle(cfg: Config) -> Vehicle:
 
 
 def build_motor_spec(cfg: Config, which: str) -> MotorSpec:
-    """``which`` in mg1, mg2, baseline."""
+    """Build the rating of one motor from its ``[motors.<which>]`` section.
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration.
+    which : {"mg1", "mg2", "baseline"}
+        The motor (labelled ``MG1``, ``MG2`` or ``baseline``).
+
+    Returns
+    -------
+    MotorSpec
+        Powers converted from kW to W; torques in N·m, speeds in rpm, rotor inertia in kg·m².
+
+    Raises
+    ------
+    InputError
+        If the ratings are inconsistent (e.g. peak < rated); the message names the files of the section.
+    """
     m = cfg.section(f"motors.{which}")
     label = {"mg1": "MG1", "mg2": "MG2", "baseline": "baseline"}[which]
     return _built(
@@ -226,10 +407,79 @@ def build_motor_spec(cfg: Config, which: str) -> MotorSpec:
 
 
 def build_motor(cfg: Config, which: str):
-    return make_motor(build_motor_spec(cfg, which), cfg.get("motors", "model"))
+    """Build the loss model of one motor: its rating, the ``[motors] model`` and its ``loss_scale``.
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration.
+    which : {"mg1", "mg2", "baseline"}
+        The motor.
+
+    Returns
+    -------
+    MotorModel
+        From :func:`iotools.components.make_motor`: the motor's own ``map_file`` (with ``envelope_file`` and
+        ``map_scaling``, default ``"none"``) when its section names one, else the ``[motors] model``.
+    """
+    section = f"motors.{which}"
+    m = cfg.section(section)
+    spec = build_motor_spec(cfg, which)
+    scale = cfg.get("motors", "loss_scale")
+    if "map_file" not in m:
+        extra = [k for k in ("envelope_file", "map_scaling") if k in m]
+        if extra:
+            where = cfg.sources[section][extra[0]]
+            raise InputError(f"{where}: [{section}] {extra[0]} needs a map_file in the same section")
+        return make_motor(spec, cfg.get("motors", "model"), scale)
+    envelope = config_path(cfg, section, "envelope_file") if "envelope_file" in m else None
+    return make_motor(spec, loss_scale=scale, map_file=config_path(cfg, section, "map_file"), envelope_file=envelope,
+                      map_scaling=m.get("map_scaling", "none"))
+
+
+def config_path(cfg: Config, section: str, key: str) -> Path:
+    """A path value, relative to the directory of the config file that set it (the working directory for
+    ``--set`` or a study's values).
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration.
+    section, key : str
+        Where the path is.
+
+    Returns
+    -------
+    Path
+        The path; an :class:`InputError` if it is empty.
+    """
+    value = cfg.get(section, key)
+    source = cfg.sources.get(section, {}).get(key, "")
+    if not value.strip():
+        raise InputError(f"{source}: [{section}] {key}: must be a file path, got an empty string")
+    path = Path(value).expanduser()
+    base = Path(source).parent if source and Path(source).is_file() else Path.cwd()
+    return path if path.is_absolute() else base / path
 
 
 def build_battery(cfg: Config) -> BatteryPack:
+    """Build the battery pack of the ``[battery]`` section.
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration (cell name, cells in series, capacity in A·h, nominal voltage in V).
+
+    Returns
+    -------
+    BatteryPack
+        The pack.
+
+    Raises
+    ------
+    InputError
+        If the values are inconsistent; the message names the files of the section.
+    """
     b = cfg.section("battery")
     return _built(
         lambda: BatteryPack(load_cell(b["cell"]), b["n_series"], b["capacity_ah"], b["nominal_voltage_v"]),
@@ -238,10 +488,44 @@ def build_battery(cfg: Config) -> BatteryPack:
 
 
 def build_strategy(cfg: Config):
+    """Build the rule-based mode shift and split of the ``[strategy]`` section.
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration (thresholds in km/h).
+
+    Returns
+    -------
+    RuleBasedStrategy
+        The strategy.
+
+    Raises
+    ------
+    InputError
+        If the values are inconsistent; the message names the files of the section.
+    """
     return _built(lambda: RuleBasedStrategy(**cfg.section("strategy")), cfg, "strategy")
 
 
 def build_design(cfg: Config) -> PlanetaryDesign:
+    """Build the transmission design of the ``[design]`` section.
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration (``k``, ``i1``, ``i0``; ``single_i0`` is not used here).
+
+    Returns
+    -------
+    PlanetaryDesign
+        The design ``X = [k, i1, i0]`` of eq. (16).
+
+    Raises
+    ------
+    InputError
+        If the values are out of range; the message names the files of the section.
+    """
     d = cfg.section("design")
     return _built(lambda: PlanetaryDesign(d["k"], d["i1"], d["i0"]), cfg, "design")
 

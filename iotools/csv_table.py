@@ -11,9 +11,28 @@ from formulations.errors import InputError
 
 
 def read_csv_strings(path: Path, expected: str) -> pd.DataFrame:
-    """A CSV file as strings with stripped column names, blank lines kept as rows (so row i is line
-    i + 2 of the file, whatever blank lines it has); an :class:`InputError` if it is empty or unreadable.
-    ``expected`` says what the file should hold, for the message."""
+    """Read a CSV file as strings, with stripped column names and blank lines kept as rows.
+
+    Row ``i`` of the frame is line ``i + 2`` of the file, whatever blank lines it has, so that callers
+    can name the line in their error messages.
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file.
+    expected : str
+        What the file should hold (e.g. ``"a header 'time_s,speed_kmh' and rows"``), for the message.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Every cell as a string (empty strings for missing values), one row per line after the header.
+
+    Raises
+    ------
+    InputError
+        If the file is empty or not a readable CSV file.
+    """
     try:
         frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, skip_blank_lines=False)
     except pd.errors.EmptyDataError:

@@ -52,11 +52,34 @@ SHIPPED_CYCLES = {
 
 
 def shipped_cycle_names() -> list[str]:
+    """List the names of the shipped drive cycles.
+
+    Returns
+    -------
+    list of str
+        The keys of :data:`SHIPPED_CYCLES` (paper names such as ``NEDC``, ``UDDS``, ``WLTC``), sorted.
+    """
     return sorted(SHIPPED_CYCLES)
 
 
 def cycle_path(name: str) -> Path:
-    """The shipped file of a cycle name (case-insensitive; the file stem also works)."""
+    """Find the shipped CSV file of a cycle name.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SHIPPED_CYCLES` (case-insensitive) or the stem of a file in ``data/cycles``.
+
+    Returns
+    -------
+    Path
+        The file in ``data/cycles``.
+
+    Raises
+    ------
+    InputError
+        If the name is neither a shipped cycle nor a file stem; the message lists the known names.
+    """
     key = {k.lower(): v for k, v in SHIPPED_CYCLES.items()}.get(name.lower())
     if key is None and (CYCLES_DIR / f"{name.lower()}.csv").is_file():
         key = f"{name.lower()}.csv"
@@ -69,9 +92,30 @@ def cycle_path(name: str) -> Path:
 
 
 def load_cycle(name_or_path: str | Path, name: str | None = None) -> DriveCycle:
-    """Load a shipped cycle by name, any ``time_s,speed_kmh[,grade_pct]`` CSV file, or a GPS log
-    (GPX, or CSV with time and lat/lon: through :func:`iotools.log_pipeline.log_to_cycle`), validated
-    (DESIGN §6). Errors name the file, the line and the column."""
+    """Load a validated drive cycle from a name or a file.
+
+    Accepts a shipped cycle name (:data:`SHIPPED_CYCLES`), a real-road stand-in name
+    (:mod:`iotools.real_road`), any ``time_s,speed_kmh[,grade_pct]`` CSV file, or a GPS log (GPX,
+    Barefoot JSON, or CSV with time and lat/lon, through :func:`iotools.log_pipeline.log_to_cycle`).
+    The trace is validated (DESIGN §6).
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        Cycle name (case-insensitive) or path of a cycle CSV or position log.
+    name : str, optional
+        Name given to the cycle; default the canonical cycle name or the file stem.
+
+    Returns
+    -------
+    DriveCycle
+        Time in s, speed in km/h, grade in % (``None`` for a level road), each of shape (n_samples,).
+
+    Raises
+    ------
+    InputError
+        On an unknown name or an invalid file; the message names the file, the line and the column.
+    """
     text = str(name_or_path)
     path = Path(text)
     if not (path.suffix.lower() in LOG_SUFFIXES or path.exists()):
@@ -98,7 +142,27 @@ def _is_position_log(path: Path) -> bool:
 
 
 def read_cycle_csv(path: str | Path, name: str | None = None) -> DriveCycle:
-    """Read and validate a cycle CSV (header ``time_s,speed_kmh``, optional ``grade_pct``)."""
+    """Read and validate a cycle CSV file.
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV file with header ``time_s,speed_kmh`` and an optional ``grade_pct`` column (time in s, speed in
+        km/h, grade in %). Trailing blank lines are ignored; blank lines inside the data are errors.
+    name : str, optional
+        Name given to the cycle; default the file stem.
+
+    Returns
+    -------
+    DriveCycle
+        The trace, arrays of shape (n_samples,), with ``source`` set to the path.
+
+    Raises
+    ------
+    InputError
+        If the file is missing, lacks a required column, holds a non-numeric value or fails the trace
+        validation (DESIGN §6); the message names the file, the line and the column.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: cycle file not found")

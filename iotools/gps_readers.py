@@ -127,8 +127,8 @@ def read_gpx(path: str | Path) -> LogRecords:
     Parameters
     ----------
     path : str or Path
-        The GPX file; every point needs numeric ``lat``/``lon`` attributes and a ``time`` element (UTC
-        when it carries no zone).
+        The GPX file; every point needs numeric ``lat``/``lon`` attributes and an ISO 8601 ``time``
+        element (UTC when it carries no zone; all points with a zone or all without).
 
     Returns
     -------
@@ -138,7 +138,9 @@ def read_gpx(path: str | Path) -> LogRecords:
     Raises
     ------
     InputError
-        If the file is empty, not GPX, has no points, or a point lacks a valid position or time.
+        If the file is empty, not well-formed XML (or nested deeper than :data:`MAX_XML_DEPTH`), has no
+        points, a point lacks a valid position or time, or the time stamps mix zones; the message names
+        the line.
     """
     path = Path(path)
     text = _read_text(path)

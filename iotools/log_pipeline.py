@@ -1,44 +1,17 @@
 """Logged drives (GPS positions or a logged speed) -> 1 Hz :class:`~formulations.cycle.DriveCycle`.
 
-The records come from :mod:`iotools.gps_readers`.
+The records come from :mod:`iotools.gps_readers`. Two paths, both ending on the integer-second grid
+``time_s = 0, 1, ..., floor(T)`` (time from the first record), then the smoothing filter :func:`moving_average`:
 
-Two paths, both ending on the integer-second grid ``time_s = 0, 1, ..., floor(T)`` (time from the first record):
+- positions (GPX, CSV with time + lat/lon, the barefoot JSON), :func:`cycle_from_fixes`: haversine distance,
+  held-fix / outage repair (:func:`repair_fixes`), centred-difference speed;
+- logged speed (a ``speed_kmh``/``speed``/``speed_ms`` column, e.g. CAN speed), :func:`cycle_from_speed_log`:
+  optional de-hold of sample-and-hold runs (:func:`dehold`), linear interpolation onto the 1 s grid.
 
-**Positions** (GPX, CSV with time + lat/lon, the barefoot JSON), :func:`cycle_from_fixes`:
-
-1. great-circle (haversine) distance between consecutive fixes on a sphere of radius
-   :data:`EARTH_RADIUS_M` = 6 371 008.8 m (the IUGG mean Earth radius R1 of WGS 84);
-2. held-fix / outage repair, one forward pass over the fixes (:func:`repair_fixes`; the rule of
-   data/real_road/README.md): a fix identical to the last kept fix is a genuine stop if the step speed into it
-   was below ``stop_speed_kmh`` (15 km/h), otherwise a missing fix (frozen receiver, tunnel). A fix whose
-   apparent speed from the last kept fix exceeds ``max_jump_speed_kmh`` (250 km/h) is an implausible jump,
-   treated as an outage: an isolated outlier (away and straight back) is dropped; after a "stop" of identical
-   fixes from which the jump becomes plausible, that stop was a frozen fix and its fixes become missing; a jump
-   that no outage explains and from which the track goes on is a discontinuity of the log (fixes lost with
-   their time stamps) whose distance is not counted (``discontinuity_m`` in ``meta``). Missing fixes are
-   dropped, so the cumulative distance is interpolated linearly in time across them;
-3. cumulative distance interpolated linearly to integer seconds; speed = centred difference (one-sided at the
-   ends), i.e. the mean of the two adjacent 1-s step speeds (``numpy.gradient``);
-4. the smoothing filter below.
-
-**Logged speed** (a ``speed_kmh``/``speed``/``speed_ms`` column, e.g. CAN speed or a derived trace),
-:func:`cycle_from_speed_log`:
-
-1. optional *de-hold* of sample-and-hold traces: each run of identical consecutive values is replaced by the
-   linear interpolation between the first samples of the runs (the value is taken as fresh when it first
-   appears); runs below ``stop_speed_kmh`` (0.5 km/h) keep their last sample too, so stops stay stops;
-2. linear interpolation onto the 1 s grid (bridges logging gaps);
-3. the smoothing filter below.
-
-**Smoothing filter** (:func:`moving_average`): a centred moving average of ``smooth_s`` samples at 1 Hz
-(rounded up to an odd count; ends padded by repeating the end value). It keeps speeds ≥ 0 and stops of more than
-``smooth_s`` samples at exactly 0, and changes the distance only through the end padding. ``smooth_s = 0`` or 1
-switches it off.
-
-The cycle validator (10 m/s², 250 km/h, DESIGN §6) is *not* loosened: the processed trace is checked against it
+The cycle validator (10 m/s², 250 km/h, DESIGN §6) is not loosened: the processed trace is checked against it
 and an :class:`InputError` asks for more smoothing when it fails. The cycle's ``meta`` records the processing:
-method, filter, repairs, and the distance before and after (``distance_before_m``, ``distance_after_m``,
-``distance_change_rel``) plus the largest acceleration before and after smoothing.
+method, filter, repairs, the distance before and after (``distance_before_m``, ``distance_after_m``,
+``distance_change_rel``) and the largest acceleration before and after smoothing.
 """
 
 from __future__ import annotations
@@ -63,7 +36,22 @@ DEFAULT_SMOOTH_S = 5  # centred moving average window, samples at 1 Hz
 
 
 def haversine_m(lat1_deg, lon1_deg, lat2_deg, lon2_deg) -> np.ndarray:
-    """Great-circle distance between points on a sphere of radius :data:`EARTH_RADIUS_M`, m (broadcasts)."""
+    """Great-circle (haversine) distance between points on a sphere of radius :data:`EARTH_RADIUS_M`.
+
+    The radius is 6 371 008.8 m, the IUGG mean Earth radius R1 of WGS 84.
+
+    Parameters
+    ----------
+    lat1_deg, lon1_deg : array_like
+        Latitude and longitude of the first points, degrees.
+    lat2_deg, lon2_deg : array_like
+        Latitude and longitude of the second points, degrees; all four broadcast together.
+
+    Returns
+    -------
+    ndarray
+        Distance, m, of the broadcast shape of the inputs.
+    """
     p1, p2 = np.radians(lat1_deg), np.radians(lat2_deg)
     dphi = p2 - p1
     dlam = np.radians(np.asarray(lon2_deg) - np.asarray(lon1_deg))
@@ -96,7 +84,40 @@ def repair_fixes(
     stop_speed_kmh: float = DEFAULT_STOP_SPEED_KMH,
     max_jump_speed_kmh: float = DEFAULT_MAX_JUMP_SPEED_KMH,
 ) -> FixRepair:
-    """One forward pass: keep or drop each fix against the last kept fix (see the module docstring)."""
+    """Decide, in one forward pass, which GPS fixes to keep (held-fix / outage / jump repair).
+
+    Parameters
+    ----------
+    time_s : ndarray
+        Time of each fix, s, strictly increasing, shape (n_fixes,).
+    lat_deg, lon_deg : ndarray
+        Position of each fix, degrees, shape (n_fixes,).
+    stop_speed_kmh : float
+        A fix identical to the last kept fix is a genuine stop if the step speed into it was below this, km/h.
+    max_jump_speed_kmh : float
+        An apparent speed above this from the last kept fix is an implausible jump, km/h; must exceed
+        ``stop_speed_kmh``.
+
+    Returns
+    -------
+    FixRepair
+        The kept fixes, the restarts after discontinuities, and the repair counts.
+
+    Notes
+    -----
+    Each fix is judged against the last kept fix (the rule of data/real_road/README.md). A fix identical
+    to it is a genuine stop if the step speed into the last kept fix was below ``stop_speed_kmh``, otherwise
+    a missing fix (frozen receiver, tunnel); the log starts as if from a stop. A fix whose apparent speed
+    from the last kept fix exceeds ``max_jump_speed_kmh`` is treated as an outage:
+
+    - an isolated outlier (away and straight back) is dropped;
+    - after a "stop" of identical fixes from which the jump becomes plausible, that stop was a frozen fix
+      and its fixes become missing;
+    - a jump that no outage explains and from which the track goes on is a discontinuity of the log (fixes
+      lost with their time stamps): its distance is not counted (``discontinuity_m``).
+
+    Missing fixes are dropped, so the cumulative distance is later interpolated linearly in time across them.
+    """
     if not (stop_speed_kmh >= 0 and max_jump_speed_kmh > stop_speed_kmh):
         raise InputError(
             f"need 0 ≤ stop_speed_kmh < max_jump_speed_kmh, got {stop_speed_kmh:g} and {max_jump_speed_kmh:g}"
@@ -153,8 +174,30 @@ def repair_fixes(
 
 
 def moving_average(values: np.ndarray, window: float) -> np.ndarray:
-    """Centred moving average over ``window`` samples (rounded up to an odd count), ends padded with the end
-    values; ``window`` ≤ 1 returns a copy."""
+    """Smooth a 1 Hz trace with a centred moving average.
+
+    Parameters
+    ----------
+    values : ndarray
+        The samples (e.g. speed, km/h), shape (n,).
+    window : float
+        Window length in samples (s at 1 Hz), rounded up to an odd count; 0 or 1 switches the filter off.
+
+    Returns
+    -------
+    ndarray
+        The smoothed samples, shape (n,); a copy of ``values`` when the filter is off or ``n < 2``.
+
+    Raises
+    ------
+    InputError
+        If ``window`` is negative or not finite.
+
+    Notes
+    -----
+    The ends are padded by repeating the end value. The filter keeps speeds ≥ 0 and stops of more than
+    ``window`` samples at exactly 0, and changes the distance only through the end padding.
+    """
     n = _odd_window(window)
     values = np.asarray(values, dtype=float)
     if n <= 1 or values.size < 2:
@@ -178,8 +221,30 @@ def dehold(
 ) -> tuple[np.ndarray, int]:
     """Replace sample-and-hold runs by linear interpolation between the first samples of the runs.
 
-    Runs with a value below ``stop_speed_kmh`` keep their last sample as well (a stop stays flat); the last sample
-    of the log is always kept. Returns the de-held speed at ``time_s`` and the number of held samples replaced.
+    Each run of identical consecutive values is taken as fresh when it first appears. Runs with a value below
+    ``stop_speed_kmh`` keep their last sample as well (a stop stays flat); the last sample of the log is
+    always kept.
+
+    Parameters
+    ----------
+    time_s : ndarray
+        Sample times, s, increasing, shape (n,).
+    speed_kmh : ndarray
+        Logged speed, km/h, shape (n,).
+    stop_speed_kmh : float
+        Runs below this speed, km/h, are stops.
+
+    Returns
+    -------
+    speed_kmh : ndarray
+        The de-held speed at ``time_s``, km/h, shape (n,).
+    replaced : int
+        Number of held samples replaced by interpolation.
+
+    Raises
+    ------
+    InputError
+        If ``stop_speed_kmh`` is negative or not finite.
     """
     if not (math.isfinite(stop_speed_kmh) and stop_speed_kmh >= 0):
         raise InputError(f"de-hold: stop_speed_kmh must be a finite number ≥ 0 km/h, got {stop_speed_kmh!r}")
@@ -250,7 +315,7 @@ def _common_meta(records: LogRecords, method: str, time_s: np.ndarray) -> dict:
 def _smoothing_meta(smooth_s: float, before_m: float, unsmoothed_m: float, after_m: float,
                     accel_before_ms2: float, accel_after_ms2: float) -> dict:
     """Filter and distance bookkeeping: the distance before any processing, before smoothing and after
-    (m), their relative changes, and the largest |acceleration| before and after (m/s²)."""
+    (m), their relative changes, and the largest absolute acceleration before and after (m/s²)."""
     def rel(new: float, old: float) -> float:
         return (new - old) / old if old > 0 else 0.0
 
@@ -275,8 +340,41 @@ def cycle_from_fixes(
     stop_speed_kmh: float = DEFAULT_STOP_SPEED_KMH,
     max_jump_speed_kmh: float = DEFAULT_MAX_JUMP_SPEED_KMH,
 ) -> DriveCycle:
-    """1 Hz cycle from positions: haversine distance, held-fix/outage/jump repair, distance interpolated to
-    integer seconds, centred-difference speed, then the smoothing filter."""
+    """Turn GPS positions into a validated 1 Hz drive cycle.
+
+    Parameters
+    ----------
+    records : LogRecords
+        A log with positions (``lat_deg``, ``lon_deg``).
+    name : str, optional
+        Name of the cycle; default the stem of ``records.source``.
+    smooth_s : float
+        Window of the smoothing filter (:func:`moving_average`), samples at 1 Hz (i.e. s); 0 or 1 switches it off.
+    stop_speed_kmh : float
+        Held-fix rule of :func:`repair_fixes`: step speed below which identical fixes are a stop, km/h.
+    max_jump_speed_kmh : float
+        Apparent speed above which a fix is an implausible jump, km/h.
+
+    Returns
+    -------
+    DriveCycle
+        Time ``0, 1, ..., floor(T)`` s up to the last kept fix, speed in km/h, level road; ``meta`` holds the
+        repair counts, the path length and the distance bookkeeping.
+
+    Raises
+    ------
+    InputError
+        If the log has no positions, fewer than two usable fixes at least 1 s apart remain, or the processed
+        trace fails the cycle validator (DESIGN §6).
+
+    Notes
+    -----
+    1. Great-circle distance between consecutive fixes (:func:`haversine_m`).
+    2. Held-fix / outage / jump repair (:func:`repair_fixes`); the distance of discontinuities is not counted.
+    3. Cumulative distance interpolated linearly to integer seconds; speed by centred difference (one-sided
+       at the ends), i.e. the mean of the two adjacent 1 s step speeds (``numpy.gradient``).
+    4. The smoothing filter, clipped at 0 km/h.
+    """
     if not records.has_positions:
         raise InputError(f"{records.source}: the log has no positions (lat/lon)")
     t, lat, lon = records.time_s, records.lat_deg, records.lon_deg
@@ -323,7 +421,39 @@ def cycle_from_speed_log(
     dehold_runs: bool = True,
     stop_speed_kmh: float = DEFAULT_DEHOLD_STOP_KMH,
 ) -> DriveCycle:
-    """1 Hz cycle from a logged speed: optional de-hold, linear interpolation to integer seconds, smoothing."""
+    """Turn a logged speed into a validated 1 Hz drive cycle.
+
+    Parameters
+    ----------
+    records : LogRecords
+        A log with a speed column (``speed_kmh``).
+    name : str, optional
+        Name of the cycle; default the stem of ``records.source``.
+    smooth_s : float
+        Window of the smoothing filter (:func:`moving_average`), samples at 1 Hz (i.e. s); 0 or 1 switches it off.
+    dehold_runs : bool
+        Replace sample-and-hold runs by interpolation first (:func:`dehold`).
+    stop_speed_kmh : float
+        De-hold only: runs below this speed, km/h, are stops and stay flat.
+
+    Returns
+    -------
+    DriveCycle
+        Time ``0, 1, ..., floor(T)`` s, speed in km/h, level road; ``meta`` holds the de-hold count and the
+        distance bookkeeping (logged, de-held, before and after smoothing, m).
+
+    Raises
+    ------
+    InputError
+        If the log has no speed, spans less than 1 s, or the processed trace fails the cycle validator
+        (DESIGN §6).
+
+    Notes
+    -----
+    1. Optional de-hold of sample-and-hold traces (:func:`dehold`).
+    2. Linear interpolation onto the 1 s grid (bridges logging gaps).
+    3. The smoothing filter, clipped at 0 km/h.
+    """
     if not records.has_speed:
         raise InputError(f"{records.source}: the log has no speed column ({', '.join(SPEED_COLUMNS)})")
     t, v_log = records.time_s, records.speed_kmh
@@ -364,9 +494,37 @@ def log_to_cycle(
 ) -> DriveCycle:
     """Read a log and turn it into a validated 1 Hz cycle.
 
-    ``use``: ``"gps"`` (positions), ``"speed"`` (a logged speed column) or ``"auto"`` (positions when the log
-    has them, else the speed column). ``stop_speed_kmh`` defaults to 15 km/h for positions (held-fix rule) and
-    0.5 km/h for speed (de-hold stops).
+    Parameters
+    ----------
+    path : str or Path
+        A GPX, CSV/TXT or barefoot JSON log (:func:`iotools.gps_readers.read_log`).
+    use : {"auto", "gps", "speed"}
+        ``"gps"`` (positions, :func:`cycle_from_fixes`), ``"speed"`` (a logged speed column,
+        :func:`cycle_from_speed_log`) or ``"auto"`` (positions when the log has them, else the speed column).
+    name : str, optional
+        Name of the cycle; default the file stem.
+    smooth_s : float
+        Window of the smoothing filter, samples at 1 Hz (i.e. s).
+    stop_speed_kmh : float, optional
+        Stop threshold, km/h; default 15 km/h for positions (held-fix rule) and 0.5 km/h for speed (de-hold stops).
+    max_jump_speed_kmh : float
+        Positions only: apparent speed above which a fix is an implausible jump, km/h.
+    dehold_runs : bool
+        Speed only: de-hold sample-and-hold runs first.
+    speed_column : str, optional
+        Name of the speed column (km/h) of a CSV log.
+    date_glitches : {"drop", "error"}
+        CSV logs with separate ``Date``/``Time`` columns: drop or reject rows whose date does not parse.
+
+    Returns
+    -------
+    DriveCycle
+        The validated 1 Hz cycle, speed in km/h, with the processing record in ``meta``.
+
+    Raises
+    ------
+    InputError
+        On an invalid ``use``, an unreadable log or a processed trace that fails the cycle validator.
     """
     if use not in ("auto", "gps", "speed"):
         raise InputError(f"use must be 'auto', 'gps' or 'speed', got {use!r}")

@@ -32,11 +32,18 @@ read, onto a grid that keeps every data speed and torque as a node:
   ``inside_envelope``);
 * scattered points (no grid) are triangulated (Delaunay) and sampled on a 161 × 161 grid.
 
-Outside the data's convex hull the grid holds NaN: an operating point there that lies inside the motor's
-envelope is an error, never an extrapolation (and the model checks the whole envelope when it is built,
-so the error comes before a simulation starts). Finite stand-ins (loss held below the data, efficiency
-held above it) are kept separately, only for points outside the motor's envelope, which the
-simulator's candidates include and then discard.
+Outside the data's convex hull the grid holds NaN. A point in a grid cell with a NaN corner (the cells
+the data's boundary cuts) is interpolated on the Delaunay triangulation of the points themselves, so the
+whole hull is used and nothing beyond it; a point outside the hull that lies inside the motor's envelope is
+an error, never an extrapolation (and the model checks the whole envelope when it is built, so the error
+comes before a simulation starts). Finite stand-ins (loss held below the data, efficiency held above it)
+are kept separately, only for points outside the motor's envelope, which the simulator's candidates
+include and then discard.
+
+The mask is taken as given: where a file's ``inside_envelope`` drops the nodes next to its own envelope
+(e.g. EPA's 2010 Prius MG2 at 0 rpm: −200 N·m is outside its −199.84 N·m limit), the data end below that
+envelope and a motor with that envelope is refused there. The shipped EPA/ORNL donors
+(:mod:`iotools.components`, ``map-epa150`` ...) are built with ``outside="hold"`` instead.
 """
 
 from __future__ import annotations
@@ -82,7 +89,18 @@ class MapPoints:
         return self.speed_rad_s * self.torque_nm
 
     def motoring(self, min_speed_rad_s: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Speed, torque and efficiency of the motoring points (speed > ``min_speed``, torque > 0), for fits."""
+        """The motoring points, for fits.
+
+        Parameters
+        ----------
+        min_speed_rad_s : float
+            Keep points faster than this, rad/s.
+
+        Returns
+        -------
+        tuple of ndarray
+            Speed (rad/s), torque (N·m) and efficiency ωT/(ωT + loss) of the points with torque > 0.
+        """
         keep = (self.speed_rad_s > min_speed_rad_s) & (self.torque_nm > 0)
         power = self.mechanical_power_w[keep]
         return self.speed_rad_s[keep], self.torque_nm[keep], power / (power + self.loss_w[keep])
@@ -160,7 +178,7 @@ def read_map_points(path: str | Path, columns: dict[str, str] | None = None) -> 
     line = np.arange(len(frame)) + 2
     if (speed_rpm < 0).any():
         i = int(np.argmax(speed_rpm < 0))
-        _fail(path, i + 2, "speed_rpm", f"negative speed {speed_rpm[i]:g} (give speeds ≥ 0; torque < 0 is regeneration)")
+        _fail(path, i + 2, "speed_rpm", f"negative speed {speed_rpm[i]:g} (speeds ≥ 0; torque < 0 is regeneration)")
     keep = np.ones(len(frame), dtype=bool)
     if MASK_COLUMN in frame.columns:
         flag = frame[MASK_COLUMN].astype(str).str.strip().str.lower()
@@ -190,7 +208,8 @@ def read_map_points(path: str | Path, columns: dict[str, str] | None = None) -> 
                 what = "> 1" if values[i] > 1 else "≤ 0"
                 _fail(path, int(line[i]), column, f"efficiency {values[i]:g} {what} (a fraction in (0, 1])")
             with np.errstate(divide="ignore", invalid="ignore"):
-                new = np.where(power > 0, power * (1.0 / values - 1.0), np.where(power < 0, (1.0 - values) * -power, 0.0))
+                regen = np.where(power < 0, (1.0 - values) * -power, 0.0)
+                new = np.where(power > 0, power * (1.0 / values - 1.0), regen)
         loss = np.where(take, new, loss)
         used = np.where(take, column, used)
     empty = np.isnan(loss)
@@ -216,7 +235,8 @@ def read_map_points(path: str | Path, columns: dict[str, str] | None = None) -> 
             raise InputError(f"{path}: lines {lines[0]} and {lines[1]}: the same point "
                              f"({rad_s_to_rpm(w[dup][0]):g} rpm, {t[dup][0]:g} N·m) twice")
     if not (t > 0).any():
-        raise InputError(f"{path}: no motoring rows (torque_nm > 0){' inside the envelope' if MASK_COLUMN in frame else ''}")
+        where = " inside the envelope" if MASK_COLUMN in frame else ""
+        raise InputError(f"{path}: no motoring rows (torque_nm > 0){where}")
     return MapPoints(w, t, loss, line, str(path))
 
 
@@ -239,7 +259,8 @@ def _delaunay(path: str, speed, torque, loss, what: str):
 def _quadrant_grid(points: MapPoints, select: np.ndarray, what: str):
     """(speeds, |torques|, loss with NaN outside the data's hull) of one quadrant."""
     path = points.source
-    w, y, loss, line = points.speed_rad_s[select], np.abs(points.torque_nm[select]), points.loss_w[select], points.line[select]
+    w, y = points.speed_rad_s[select], np.abs(points.torque_nm[select])
+    loss, line = points.loss_w[select], points.line[select]
     speeds, torques = np.unique(w), np.unique(y)
     if speeds.size < 2 or torques.size < 2:
         raise InputError(f"{path}: the {what} data need at least two speeds and two torques "
@@ -278,7 +299,8 @@ def _quadrant_grid(points: MapPoints, select: np.ndarray, what: str):
     cut = np.isnan(values)
     if cut.any():
         tri = _delaunay(path, w, y, loss, what)
-        values[cut] = tri(np.broadcast_to(s[:, None], values.shape)[cut], np.broadcast_to(q[None, :], values.shape)[cut])
+        at_s, at_q = np.broadcast_to(s[:, None], values.shape)[cut], np.broadcast_to(q[None, :], values.shape)[cut]
+        values[cut] = tri(at_s, at_q)
     return s, q, values
 
 
@@ -339,6 +361,10 @@ def loss_grid_from_points(points: MapPoints, outside: str = "error", peak_power_
     filled_m = _hold_fill(q, loss_m)
     filled_r = _hold_fill(q_r, loss_r) if loss_r is not None else None
     hold = outside == "hold"
+
+    def hull(select):
+        return np.column_stack([points.speed_rad_s[select], np.abs(points.torque_nm[select]), points.loss_w[select]])
+
     return LossGrid(
         speed_rad_s=s, torque_nm=q, loss_motoring_w=filled_m if hold else loss_m,
         torque_nm_regen=q_r, loss_regen_w=(filled_r if hold else loss_r) if loss_r is not None else None,
@@ -346,6 +372,7 @@ def loss_grid_from_points(points: MapPoints, outside: str = "error", peak_power_
         speed_rad_s_regen=s_r, outside=outside,
         filled_motoring_w=None if hold else filled_m, filled_regen_w=None if hold else filled_r,
         quadrant_by_power=True, source=points.source,
+        hull_motoring=None if hold else hull(motoring), hull_regen=None if hold or loss_r is None else hull(t <= 0),
         includes_inverter=includes_inverter, includes_gear_loss=includes_gear_loss,
     )
 
@@ -362,7 +389,22 @@ def read_motor_map(path: str | Path, columns: dict[str, str] | None = None, outs
                    includes_inverter: bool = True, includes_gear_loss: bool = False) -> LossGrid:
     """Read a long-format map file into a :class:`~formulations.motor.LossGrid` (cached per file version).
 
-    Parameters are those of :func:`read_map_points` and :func:`loss_grid_from_points`.
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+    columns : dict, optional
+        Our column name -> the file's column name (:func:`read_map_points`).
+    outside : {"error", "hold"}
+        What the model does outside the data's hull (:func:`loss_grid_from_points`).
+    peak_power_w, peak_torque_nm : float, optional
+        The map's own peak power (W) and torque (N·m).
+    includes_inverter, includes_gear_loss : bool
+        What the loss data include.
+
+    Returns
+    -------
+    LossGrid
     """
     path = Path(path)
     if not path.is_file():

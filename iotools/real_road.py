@@ -88,17 +88,54 @@ REAL_ROAD_STAND_INS: dict[str, str] = {name: s.description for name, s in _STAND
 
 
 def real_road_names() -> list[str]:
-    """The paper-side names (``Zibo_urban``, ...) followed by the file stems."""
+    """List the names under which the real-road stand-ins can be loaded.
+
+    Returns
+    -------
+    list of str
+        The paper-side names (``Zibo_urban``, ``Zibo_suburban``, ``Munich_suburban``) followed by the
+        file stems.
+    """
     return list(_ALL)
 
 
 def is_real_road_name(name: str) -> bool:
-    """Whether ``name`` (case-insensitive) is a real-road stand-in or one of its file stems."""
+    """Tell whether a name is a real-road stand-in or one of its file stems.
+
+    Parameters
+    ----------
+    name : str
+        Candidate name (case-insensitive, surrounding blanks ignored).
+
+    Returns
+    -------
+    bool
+        True if :func:`load_real_road` accepts it.
+    """
     return str(name).strip().lower() in _BY_LOWER
 
 
 def load_real_road(name: str) -> DriveCycle:
-    """The validated 1 Hz cycle of a stand-in (cached; each call returns its own ``meta`` copy)."""
+    """Load the validated 1 Hz cycle of a real-road stand-in.
+
+    The cycle is built once through the log pipeline and cached; each call returns its own copy of ``meta``.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`real_road_names` (case-insensitive).
+
+    Returns
+    -------
+    DriveCycle
+        Time in s, speed in km/h, shape (n_samples,), level road; ``meta`` holds the pipeline's record
+        plus ``source_file``, ``stands_in_for`` and ``description``.
+
+    Raises
+    ------
+    InputError
+        If the name is not a stand-in.
+    """
     key = _BY_LOWER.get(str(name).strip().lower())
     if key is None:
         raise InputError(f"unknown real-road cycle {name!r}: one of {', '.join(real_road_names())}")

@@ -8,6 +8,7 @@ through :func:`report.latex.latex_escape` (enforced by the jinja ``finalize`` ho
 
 from __future__ import annotations
 
+import copy
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -22,6 +23,7 @@ from report.figures import BUILDERS, FigureDataError
 from report.latex import Latex, fmt_number, is_number, join, label_id, latex_escape
 from report.registry import FIGURE_ONLY, Registry, TableSpec
 from report.tables import RenderedTable, generic_spec, read_table, render_table
+from report.views import VIEWS
 
 __all__ = ["ReportBuildError", "build", "render_tex"]
 
@@ -105,11 +107,35 @@ def _figures(registry: Registry, frames: dict[str, pd.DataFrame], results: dict,
     return items, written
 
 
-def _tables(registry: Registry, frames: dict[str, pd.DataFrame]) -> tuple[dict[str, list[dict]], list[dict]]:
+def _render(spec: TableSpec, frames: dict[str, pd.DataFrame], results: dict) -> RenderedTable | None:
+    """One registered table: the CSV ``spec.source or spec.stem`` rendered as it is, or reshaped by the
+    spec's view first (a view may also read results.json); None when there is nothing to show."""
+    frame = frames.get(spec.source or spec.stem)
+    if not spec.view:
+        return None if frame is None else render_table(frame, spec)
+    view = VIEWS[spec.view](frame, results, spec)
+    return None if view is None else render_table(view.frame, view.spec, view.remarks, derived=True)
+
+
+def _tables(registry: Registry, frames: dict[str, pd.DataFrame], results: dict | None = None
+            ) -> tuple[dict[str, list[dict]], list[dict], list[dict]]:
+    """Section items, appendix items and the Summary's headline tables (each also first in its section)."""
+    results = results or {}
     items: dict[str, list[dict]] = {}
-    for stem, spec in registry.tables.items():
-        if stem in frames and spec.table:
-            items.setdefault(spec.section, []).append(_table_item(render_table(frames[stem], spec)))
+    summary = []
+    for spec in registry.headline_tables:
+        table = _render(spec, frames, results)
+        if table is None:
+            continue
+        summary.append(_table_item(table))
+        again = copy.copy(table)
+        again.label = Latex(f"{table.label}-{label_id(spec.section)}")
+        again.caption = join([table.caption, " (As in the Summary.)"])
+        items.setdefault(spec.section, []).append(_table_item(again) | {"headline": True})
+    for spec in registry.tables.values():
+        table = _render(spec, frames, results) if spec.table else None
+        if table is not None:
+            items.setdefault(spec.section, []).append(_table_item(table))
     appendix = []
     for stem, frame in frames.items():
         if stem in registry.tables or stem in registry.figures or stem in FIGURE_ONLY:
@@ -118,7 +144,7 @@ def _tables(registry: Registry, frames: dict[str, pd.DataFrame]) -> tuple[dict[s
                         " (not known to the report; rendered generically)."])
         spec: TableSpec = generic_spec(stem, "appendix", caption)
         appendix.append(_table_item(render_table(frame, spec)))
-    return items, appendix
+    return items, appendix, summary
 
 
 def _run_value(value: Any) -> str:
@@ -133,23 +159,31 @@ def context(results: dict, frames: dict[str, pd.DataFrame], out_dir: Path, log: 
     """The template context (and the figure files written)."""
     registry = registry or Registry()
     figure_items, written = _figures(registry, frames, results, out_dir, log)
-    table_items, appendix = _tables(registry, frames)
+    table_items, appendix, summary_tables = _tables(registry, frames, results)
     sections, missing = [], []
     for section in registry.sections:
         items = table_items.get(section.key, []) + figure_items.get(section.key, [])
         has_results = any(results.get(s) not in (None, {}, []) for s in section.studies)
+        texts = content.section_text(section.key, results)
+        headline_items = [i for i in items if i.get("headline")]
+        if headline_items and texts:  # the section opens with its headline table, then its text
+            items = headline_items + [{"kind": "text", "text": t} for t in texts] + \
+                [i for i in items if not i.get("headline")]
+            texts = []
         if not items and not has_results:
             missing.append(section)
             continue
         sections.append({
             "key": section.key, "label": Latex("sec:" + label_id(section.key)), "title": section.title,
             "intro": section.intro, "items": items, "notes": content.study_note(results, section.studies),
+            "texts": texts,
             "no_tables": not items,
         })
     provenance, from_results = content.provenance(results)
     run_info = results.get("run") if isinstance(results.get("run"), dict) else {}
     ctx = {
         "headline": content.headline(results),
+        "summary_tables": summary_tables,
         "sections": sections,
         "missing": [{"title": s.title, "run_name": s.run_name} for s in missing],
         "appendix": appendix,

@@ -8,6 +8,7 @@ from typing import Any
 
 from report.latex import Latex, fmt_number, is_number, join, latex_escape
 from report.registry import STATIC_PROVENANCE
+from report.views import sensitivity_rows, table7_model
 
 NB = Latex("~")  # a non-breaking space between a number and its unit
 
@@ -146,24 +147,94 @@ def _energy(e: dict) -> Latex | None:
     return join(["Energy (Table 7, dual-motor saving): ", join(items, sep="; "), ". ", verdict])
 
 
-def _sensitivity(rows: list, results: dict) -> Latex | None:
-    """Per motor model and regeneration setting: the dual-motor saving on each cycle, whether it saves,
-    and the paper's savings for comparison (energy_sensitivity rows of the energy study)."""
-    rows = [r for r in rows if isinstance(r, dict) and is_number(r.get("saving_pct"))]
-    if not rows:
+def _pct(value: Any) -> Latex:
+    return join([_n(value, ".1f"), NB, "%"])
+
+
+def _sensitivity(rows: list, results: dict, label: str = "tab:energy-headline") -> Latex | None:
+    """The band of the dual-motor saving over the motor models per cycle (regeneration on and off), how
+    many models save on every cycle, the model Table 7 used, and the paper's savings (energy_sensitivity
+    rows of the energy study; the table at the top of the Summary has every value)."""
+    data = sensitivity_rows(None, {"energy_sensitivity": rows})
+    if data is None:
         return None
+    data = data[data["saving_pct"].map(is_number)]
+    if data.empty:
+        return None
+    models = list(dict.fromkeys(data["motor_model"]))
+    cycles = list(dict.fromkeys(data["cycle"]))
+    parts: list[Any] = [f"Saving under the {len(models)} motor models (Table", NB, Latex(rf"\ref{{{label}}}"), "): "]
+    blocks = []
+    for regen in (True, False):
+        part = data[data["regen"] == regen]
+        if part.empty:
+            continue
+        bands = []
+        for cycle in cycles:
+            values = part[part["cycle"] == cycle]["saving_pct"].astype(float)
+            if len(values):
+                bands.append(join([cycle, " ", _n(values.min(), ".1f"), " to ", _pct(values.max())]))
+        every = sum(bool((g["saving_pct"].astype(float) > 0).all()) for _, g in part.groupby("motor_model"))
+        blocks.append(join([f"regeneration {'on' if regen else 'off'}: ", join(bands, sep=", "),
+                            f" (saves on every cycle under {every} of {part['motor_model'].nunique()})"]))
+    parts += [join(blocks, sep="; "), "."]
+    chosen, _ = table7_model(results)
+    if chosen:
+        own = data[data["motor_model"] == chosen]
+        regen = _get(results, "identification", "chosen", "regen")
+        if isinstance(regen, bool) and (own["regen"] == regen).any():
+            own = own[own["regen"] == regen]
+        elif (own["regen"]).any():
+            own = own[own["regen"]]
+        cells = join([join([r["cycle"], " ", _pct(r["saving_pct"])]) for _, r in own.iterrows()], sep=", ")
+        parts += [" Table 7 used ", Latex(r"\texttt{"), chosen, Latex("}")]
+        if not own.empty:
+            parts += [" (regeneration ", "on" if bool(own["regen"].iloc[0]) else "off", ": ", cells, ")"]
+        parts += ["."]
     paper = {name: _paper_saving(v) for name, v in _energy_entries(results.get("energy_comparison") or {}).items()}
-    groups: dict[tuple[str, bool], list[dict]] = {}
-    for r in rows:
-        groups.setdefault((str(r.get("motor_model")), bool(r.get("regen"))), []).append(r)
-    items = []
-    for (model, regen), group in groups.items():
-        cells = join([join([g["cycle"], " ", _n(g["saving_pct"], ".1f"), NB, "%"]) for g in group], sep=", ")
-        saves = sum(g["saving_pct"] > 0 for g in group)
-        items.append(join([Latex(r"\texttt{"), model, Latex("}"), " (regeneration ", "on" if regen else "off",
-                           "): ", cells, f"; saves on {saves} of {len(group)}"]))
-    ref = join([join([n, " ", _n(v, ".1f"), NB, "%"]) for n, v in paper.items() if v is not None], sep=", ")
-    return join(["Saving under each motor model: ", join(items, sep="; "), ". The paper reports ", ref, "."])
+    ref = join([join([n, " ", _pct(v)]) for n, v in paper.items() if v is not None], sep=", ")
+    if ref:
+        parts += [" The paper reports ", ref, "."]
+    return join(parts)
+
+
+def _identification(ident: dict) -> Latex | None:
+    """Which motor model the identification chose and why (its hold-out error against the others')."""
+    models = {name: m for name, m in (ident.get("models") or {}).items()
+              if isinstance(m, dict) and is_number(m.get("holdout_error_pct"))}
+    chosen = ident.get("chosen_model")
+    if not models or chosen not in models:
+        return None
+    eligible = {n: m for n, m in models.items() if m.get("eligible", True)}
+    c = models[chosen]
+    others = sorted((m["holdout_error_pct"], n) for n, m in eligible.items() if n != chosen)
+    paper = _get(ident, "targets", "saving_pct_paper") or {}
+    parts: list[Any] = [
+        "Motor model: the identification chose ", Latex(r"\texttt{"), chosen, Latex("}"),
+        f", the lowest hold-out error of the {len(eligible)} candidate models: ",
+        _pct(c["holdout_error_pct"]), " RMS over the paper's four dual-motor energies, predicted without refitting",
+    ]
+    if others:
+        parts += [" (next: ", Latex(r"\texttt{"), others[0][1], Latex("}"), " ", _pct(others[0][0]), "; worst ",
+                  _pct(others[-1][0]), ")"]
+    fitted = []
+    if is_number(c.get("aux_kw")):
+        fitted.append(join(["auxiliary load ", _n(c["aux_kw"], ".3f"), NB, "kW"]))
+    if is_number(c.get("loss_scale")):
+        fitted.append(join(["loss scale ", _n(c["loss_scale"], ".3f")]))
+    if isinstance(c.get("regen"), bool):
+        fitted.append(join(["regeneration ", "on" if c["regen"] else "off"]))
+    if fitted:
+        parts += ["; fitted to the three single-motor energies (fit error ", _pct(c.get("fit_error_pct")), "): ",
+                  join(fitted, sep=", ")]
+    saving = c.get("saving_pct") if isinstance(c.get("saving_pct"), dict) else {}
+    if saving:
+        parts += ["; predicted savings ", join([join([k, " ", _pct(v), *_paper(paper.get(k), ".1f", "%")])
+                                                 for k, v in saving.items() if is_number(v)], sep=", ")]
+    parts += [". Choosing by the hold-out spends it: no published number is left untouched to test the choice."]
+    if ident.get("applied") is False:
+        parts += [" This run did not apply the choice (its configuration sets these values)."]
+    return join(parts)
 
 
 def _pso_vs_dp(p: dict) -> Latex | None:
@@ -205,7 +276,8 @@ def _pareto(p: Any) -> Latex | None:
 
 HEADLINE = (
     ("sizing", _sizing), ("cycle_stats", _cycle_stats), ("motor_matching", _motor_matching),
-    ("transmission", _transmission), ("energy_comparison", _energy), ("energy_sensitivity", _sensitivity),
+    ("transmission", _transmission), ("identification", _identification), ("energy_comparison", _energy),
+    ("energy_sensitivity", _sensitivity),
     ("relaxation", _relaxation), ("pso_vs_dp", _pso_vs_dp), ("performance", _performance), ("pareto", _pareto),
 )
 _NEEDS_ALL_RESULTS = {_sensitivity}
@@ -221,6 +293,18 @@ def headline(results: dict) -> list[Latex]:
             if text:
                 out.append(text)
     return out
+
+
+def section_text(key: str, results: dict) -> list[Latex]:
+    """Paragraphs that open a section after its intro: the energy section's band over the motor models
+    and the identification's choice (the same sentences as in the Summary)."""
+    if key == "energy_comparison" and isinstance(results.get("energy_sensitivity"), list):
+        text = _sensitivity(results["energy_sensitivity"], results, "tab:energy-headline-energy-comparison")
+        return [text] if text else []
+    if key == "identification" and isinstance(results.get("identification"), dict):
+        text = _identification(results["identification"])
+        return [text] if text else []
+    return []
 
 
 def study_note(results: dict, studies: Iterable[str]) -> list[Latex]:

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -17,6 +18,10 @@ DPI = 150
 MODE_COLOURS = {"mg1": "#4C9BE8", "mg2": "#F2A541", "dual": "#7BC67B", "stop": "#DDDDDD"}
 MOTOR_ORDER = ("mg1", "mg2", "baseline")
 EFF_LEVELS = (50, 60, 70, 75, 80, 85, 88, 90, 92, 94, 96, 98)
+PAGE_WIDTH_IN = 17.0 / 2.54  # the report's text width (A4, 2 cm margins): a figure drawn at it is not shrunk
+# font sizes for figures drawn at the page width (printed at 1:1, so these are the sizes on paper)
+PAGE_FONTS = {"font.size": 7, "axes.titlesize": 8, "axes.labelsize": 7, "xtick.labelsize": 6.5,
+              "ytick.labelsize": 6.5, "legend.fontsize": 6}
 
 
 class FigureDataError(ValueError):
@@ -67,7 +72,11 @@ def _levels(maps: pd.DataFrame | None) -> list[float]:
     finite = eff[np.isfinite(eff)]
     if not finite.size or finite.min() == finite.max():
         return []
-    lo, hi = float(np.floor(finite.min())), float(np.ceil(finite.max()))
+    # below 0 (regeneration where the loss exceeds the shaft power) is drawn as the colour bar's lower extension,
+    # so that a few such points do not squeeze the scale
+    lo, hi = max(float(np.floor(finite.min())), 0.0), float(np.ceil(finite.max()))
+    if hi <= lo:
+        return []
     return sorted({lo, hi, *(v for v in EFF_LEVELS if lo < v < hi)})
 
 
@@ -83,7 +92,8 @@ def _draw_map(ax, maps: pd.DataFrame | None, envelopes: pd.DataFrame | None, mot
             eff = _efficiency_pct(grid.to_numpy(dtype=float))
             speed, torque = grid.columns.to_numpy(dtype=float), grid.index.to_numpy(dtype=float)
             if np.isfinite(eff).any() and len(speed) > 1 and len(torque) > 1:
-                filled = ax.contourf(speed, torque, eff, levels=levels, cmap="viridis", alpha=0.45 if faint else 0.9)
+                filled = ax.contourf(speed, torque, eff, levels=levels, cmap="viridis", alpha=0.45 if faint else 0.9,
+                                     extend="min" if np.nanmin(eff) < levels[0] else "neither")
                 lines = ax.contour(speed, torque, eff, levels=levels[1:-1], colors="k", linewidths=0.4, alpha=0.6)
                 if not faint:
                     ax.clabel(lines, fmt="%g", fontsize=6)
@@ -107,15 +117,16 @@ def efficiency_maps(data: dict[str, pd.DataFrame], results: dict, path: Path) ->
     if envelopes is not None:
         _need(envelopes, "fig3_envelopes", ("motor", "speed_rpm", "max_torque_nm"))
     motors = _ordered_motors(maps["motor"].tolist())
-    fig = _new(3.6 * len(motors) + 0.8, 3.4)
-    axes = fig.subplots(1, len(motors), squeeze=False)[0]
-    filled = None
-    levels = _levels(maps)
-    for ax, motor in zip(axes, motors, strict=True):
-        filled = _draw_map(ax, maps, envelopes, motor, levels) or filled
-    if filled is not None:
-        fig.colorbar(filled, ax=list(axes), label="efficiency [%]", shrink=0.9)
-    _save(fig, path)
+    with rc_context(PAGE_FONTS):  # drawn at the page width, one panel per motor
+        fig = _new(PAGE_WIDTH_IN, 2.9)
+        axes = fig.subplots(1, len(motors), squeeze=False)[0]
+        filled = None
+        levels = _levels(maps)
+        for ax, motor in zip(axes, motors, strict=True):
+            filled = _draw_map(ax, maps, envelopes, motor, levels) or filled
+        if filled is not None:
+            fig.colorbar(filled, ax=list(axes), label="efficiency [%]", shrink=0.9, pad=0.02)
+        _save(fig, path)
 
 
 def _panel_key(panel: tuple[str, Any]) -> tuple[int, int, str]:
@@ -136,7 +147,13 @@ def operating_points(data: dict[str, pd.DataFrame], results: dict, path: Path) -
     if envelopes is not None:
         _need(envelopes, "fig3_envelopes", ("motor", "speed_rpm", "max_torque_nm"))
     panels = sorted({(str(p), m) for p, m in zip(points["powertrain"], points["motor"], strict=True)}, key=_panel_key)
-    fig = _new(3.6 * len(panels) + 0.8, 3.4)
+    with rc_context(PAGE_FONTS):  # drawn at the page width, like the efficiency maps
+        _operating_points(points, maps, envelopes, panels, path)
+
+
+def _operating_points(points: pd.DataFrame, maps: pd.DataFrame | None, envelopes: pd.DataFrame | None,
+                      panels: list[tuple[str, Any]], path: Path) -> None:
+    fig = _new(PAGE_WIDTH_IN, 2.9)
     axes = fig.subplots(1, len(panels), squeeze=False)[0]
     filled = None
     shown = None if maps is None else maps[maps["motor"].map(_motor_key).isin({_motor_key(m) for _, m in panels})]
@@ -149,7 +166,7 @@ def operating_points(data: dict[str, pd.DataFrame], results: dict, path: Path) -
         ax.set_title(f"{powertrain}: {motor}")
         ax.legend(loc="upper right", fontsize=6, framealpha=0.8)
     if filled is not None:
-        fig.colorbar(filled, ax=list(axes), label="efficiency [%]", shrink=0.9)
+        fig.colorbar(filled, ax=list(axes), label="efficiency [%]", shrink=0.9, pad=0.02)
     _save(fig, path)
 
 

@@ -42,6 +42,9 @@ class TableSpec:
     row_filter: str | None = None  # keep only rows where this column is non-empty/true (if it exists)
     table: bool = True  # False: the data is shown as a figure only
     max_rows: int = 40
+    view: str | None = None  # a reshaping of report.views.VIEWS (pivot, filter, excerpt) applied before rendering
+    source: str | None = None  # the CSV stem read (default: ``stem``)
+    only_listed: bool = False  # True: show only ``columns`` (no generic appending of the other CSV columns)
 
 
 @dataclass(frozen=True)
@@ -88,6 +91,12 @@ SECTIONS: tuple[Section, ...] = (
         r"Energy from SOC 0.9, the paper's way ($\Delta$SOC $\times$ 360~V $\times$ 145~Ah), for the "
         r"Table~1 single-motor car and the Table~6 dual-motor car (section~5, Table~7, Figs.~3 and 6--9)."),
         "energy_comparison"),
+    Section("identification", L("Which motors? Identification from the paper's energies"), ("identification",), L(
+        r"The paper's motor maps are pictures, its auxiliary load is not stated and it says nothing about "
+        r"regeneration. Every donor motor model is fitted (constant auxiliary load, loss scale, regeneration "
+        r"on/off) to the paper's three single-motor energies of Table~7 and then, without refitting, predicts its "
+        r"four dual-motor energies (Tables~5 and~7): the hold-out. The model with the lowest hold-out error is the "
+        r"reproduction's default."), "identification"),
     Section("relaxation", L("Lower bound from a relaxation"), ("relaxation",), L(
         r"A relaxation of the control problem gives a lower bound on the energy of any controller; the "
         r"gap shows how far the rule-based strategy is from it."), "relaxation"),
@@ -214,14 +223,26 @@ TABLES: dict[str, TableSpec] = {s.stem: s for s in (
         notes=(("note", ""),),
     ),
     TableSpec(
+        "table2_working_status", "energy_comparison",
+        L(r"Table~2 of the paper: component working status in each mode, derived from our UDDS run of the "
+          r"dual-motor car (a motor is ON when it carries torque on some moving step of the mode; a gear is Locked "
+          r"when its speed is zero on every moving step of the mode), beside the paper's."),
+        (Column("component", L("Component"), "text"),
+         Column("mg1", L("ours"), "text", L("MG1 driving"), "c"), Column("mg1_paper", L("paper"), "text",
+                                                                          L("MG1 driving"), "c"),
+         Column("mg2", L("ours"), "text", L("MG2 driving"), "c"), Column("mg2_paper", L("paper"), "text",
+                                                                          L("MG2 driving"), "c"),
+         Column("dual", L("ours"), "text", L("Speed coupling"), "c"),
+         Column("dual_paper", L("paper"), "text", L("Speed coupling"), "c"),
+         Column("agrees", L("Equal"), "text", align="c")),
+        notes=(("evidence", ""),),
+    ),
+    TableSpec(
         "energy_sensitivity", "energy_comparison",
-        L(r"Sensitivity of the energies and the dual-motor saving to the motor model (the row groups: "
-          r"\texttt{param-} parametric loss model fitted to a donor map, \texttt{map-} the donor map scaled) and to "
-          r"regenerative braking (the paper is silent on both)."),
-        (Column("regen", L("Regeneration"), "text", align="c"),
-         Column("cycle", L("Cycle"), "text"), Column("single_kwh", L("Single [kWh]"), ".3f"),
-         Column("dual_kwh", L("Dual [kWh]"), ".3f"), Column("saving_pct", L(r"Saving [\%]"), ".1f")),
-        notes=(("note", ""),), group_by="motor_model", max_rows=100,
+        L(r"Energies of the single- and dual-motor cars under every motor model (\texttt{param-}: parametric loss "
+          r"model fitted to a donor map, \texttt{map-}: the donor map scaled), with regenerative braking on and off "
+          r"(the paper is silent on both); their savings are the headline table's."),
+        view="energy_pivot",
     ),
     TableSpec(
         "relaxation", "relaxation",
@@ -266,11 +287,30 @@ TABLES: dict[str, TableSpec] = {s.stem: s for s in (
         hidden=("key",),
     ),
     TableSpec("pareto", "pareto", L(
-        r"The energy--acceleration front and the named designs (energy: the sum over the study's cycles)."),
+        r"The energy--acceleration front (its ends and its knee) and the named designs (energy: the sum over the "
+        r"study's cycles)."),
         (Column("label", L("Design"), "text"), Column("k", L("$k$"), ".2f"), Column("i1", L("$i_1$"), ".2f"),
          Column("i0", L("$i_0$"), ".2f"), Column("energy_kwh", L("Energy [kWh]"), ".3f"),
-         Column("accel_0_100_s", L("0--100 km/h [s]"), ".2f"))),
+         Column("accel_0_100_s", L("0--100 km/h [s]"), ".2f")), view="pareto_excerpt"),
+    TableSpec("identification_models", "identification", L(
+        r"Identification per motor model: auxiliary load and loss scale fitted to the paper's single-motor energies "
+        r"(NEDC, UDDS, WLTC of Table~7; fit error: RMS of the three relative errors), the hold-out error (RMS of "
+        r"the relative errors of the four dual-motor energies predicted without refitting), the number of "
+        r"identified parameter combinations (rank) and the predicted savings."), view="identification_models"),
+    TableSpec("identification_premise", "identification", L(
+        r"The paper's premise (its Figs.~7--8: the single motor works mostly at low efficiency, the dual motors "
+        r"at higher efficiency) measured on UDDS for every model: share of motor energy and of motor-on points "
+        r"at $\eta < 80\%$, cycle efficiency and mean load rate ($|T|/T_\text{peak}$)."),
+        view="identification_premise"),
 )}
+
+# Tables shown at the top of the Summary and again first in their section (read from ``source``).
+HEADLINE_TABLES: tuple[TableSpec, ...] = (
+    TableSpec("energy_headline", "energy_comparison", L(
+        r"Does the dual-motor car save energy? Its saving over the single-motor car per cycle under each motor "
+        r"model, with regenerative braking on and off, and the band over the models."),
+        source="energy_sensitivity", view="saving_headline"),
+)
 
 FIGURES: dict[str, FigureSpec] = {f.stem: f for f in (
     FigureSpec("fig3_efficiency_maps", "energy_comparison", "efficiency_maps", L(
@@ -332,3 +372,4 @@ class Registry:
     sections: tuple[Section, ...] = SECTIONS
     tables: dict[str, TableSpec] = field(default_factory=lambda: dict(TABLES))
     figures: dict[str, FigureSpec] = field(default_factory=lambda: dict(FIGURES))
+    headline_tables: tuple[TableSpec, ...] = HEADLINE_TABLES

@@ -42,6 +42,7 @@ class RenderedTable:
     remarks: list[Latex] = field(default_factory=list)
     source: Latex = Latex("")
     size: Latex = Latex(r"\small")
+    derived: bool = False  # reshaped by a view (report.views): its rows and columns are not the CSV's
 
 
 def read_table(path: Path) -> pd.DataFrame:
@@ -74,7 +75,7 @@ def resolve_columns(frame: pd.DataFrame, spec: TableSpec) -> tuple[list[Column],
     if spec.group_by:
         used.add(spec.group_by)
     for name in frame.columns:
-        if name in used:
+        if name in used or spec.only_listed:
             continue
         values = frame[name]
         if pd.api.types.is_bool_dtype(values):
@@ -126,9 +127,11 @@ def _keep(value) -> bool:
     return not is_missing(value) and bool(value)
 
 
-def render_table(frame: pd.DataFrame, spec: TableSpec) -> RenderedTable:
-    """Render ``frame`` (a study's CSV) by ``spec``."""
-    remarks: list[Latex] = []
+def render_table(frame: pd.DataFrame, spec: TableSpec, remarks: list[Latex] | None = None,
+                 derived: bool = False) -> RenderedTable:
+    """Render ``frame`` (a study's CSV, or its reshaping by a view when ``derived``) by ``spec``; ``remarks``
+    go under the table."""
+    remarks = list(remarks or [])
     if spec.row_filter and spec.row_filter in frame.columns:
         frame = frame[frame[spec.row_filter].map(_keep)].reset_index(drop=True)
         if frame.empty:
@@ -180,8 +183,9 @@ def render_table(frame: pd.DataFrame, spec: TableSpec) -> RenderedTable:
         rows=rows,
         notes=[(letter, latex_escape(text)) for text, letter in notes.items()],
         remarks=remarks,
-        source=latex_escape(f"tables/{spec.stem}.csv"),
+        source=latex_escape(f"tables/{spec.source or spec.stem}.csv"),
         size=Latex(r"\small" if len(rows) <= 30 else r"\footnotesize"),
+        derived=derived,
     )
 
 

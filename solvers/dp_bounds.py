@@ -34,9 +34,35 @@ def per_step_bound_j(
     demand: WheelDemand | None = None,
     max_row_steps: int = MAX_ROW_STEPS,
 ) -> np.ndarray:
-    """A lower bound of each design's DP objective (n,), J: Σ over intervals of the cheapest of MG1
-    mode, MG2 mode and speed coupling at the eq. (26) optimum, with no transition costs.
+    """A lower bound of each design's DP objective: the per-step optimum, with no transition costs.
 
+    Parameters
+    ----------
+    cycle : DriveCycle
+        The cycle.
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain
+        The designs, evaluated in chunks.
+    strategy : RuleBasedStrategy, optional
+        Regeneration rule and split settings (default settings if omitted).
+    shortfall_penalty : float
+        Cost per J of missed wheel energy, J/J, as in :func:`solvers.dp.solve_dp`.
+    overspeed_penalty_j : float
+        Cost of a single mode beyond its motor's maximum speed, J per interval.
+    demand : WheelDemand, optional
+        The cycle's wheel demand, when the caller already has it.
+    max_row_steps : int
+        States × designs × steps per simulator call (bounds the memory).
+
+    Returns
+    -------
+    ndarray
+        Bound, J, shape (n_designs,): Σ over intervals of the cheapest of MG1 mode, MG2 mode and speed
+        coupling at the eq. (26) optimum (energy plus penalties).
+
+    Notes
+    -----
     Valid because a rest-to-rest trajectory's transition cost is ≥ 0 (``max(ΔE/η, ΔE·η) ≥ ΔE`` and the
     ΔE telescope to 0; shifts cost ≥ 0) and, for convex motor models, the eq. (26) point is the cheapest
     speed-coupling point of the interval (to the golden-section tolerance).
@@ -58,7 +84,31 @@ def per_step_bound_j(
 
 @dataclass
 class JointBound:
-    """The lowest DP energy over a set of designs and cycles (DESIGN §4.3), found by bound pruning."""
+    """The lowest DP energy over a set of designs and cycles (DESIGN §4.3), found by bound pruning.
+
+    Attributes
+    ----------
+    lower_bound_j : float
+        ≤ the DP objective (summed over the cycles) of every design of the set, J.
+    best_design : ndarray
+        ``[k, i1, i0]`` with the lowest DP objective among the designs whose DP was solved, shape (3,).
+    best_dc_energy_j : float
+        Its DC-bus energy (stage + transitions), summed over the cycles, J.
+    best_per_cycle_j : dict
+        Its DC-bus energy per cycle name, J.
+    best_penalty_j : float
+        Its penalties, summed over the cycles, J.
+    exact : bool
+        The bound is the exact minimum over the set (no design left undecided).
+    designs : ndarray
+        The set, shape (n, 3).
+    bound_j : ndarray
+        Per-step (transition-free) lower bound of each design, summed over the cycles, J, shape (n,).
+    dp_objective_j : ndarray
+        DP objective where solved, NaN where pruned, J, shape (n,).
+    n_dp : int
+        Number of designs whose DP was solved.
+    """
 
     lower_bound_j: float  # ≤ the DP objective (summed over the cycles) of every design of the set
     best_design: np.ndarray  # (3,) lowest DP objective among the designs whose DP was solved
@@ -86,8 +136,43 @@ def joint_lower_bound(
     max_dp_designs: int | None = None,
     progress: bool = False,
 ) -> JointBound:
-    """min over ``designs`` of the DP objective summed over ``cycles``, without solving every DP.
+    """Minimum over a set of designs of the DP objective summed over cycles, without solving every DP.
 
+    Parameters
+    ----------
+    cycles : sequence of DriveCycle
+        The cycles; objectives are summed over them.
+    vehicle : Vehicle
+        The vehicle.
+    mg1, mg2 : MotorModel
+        The motors.
+    designs : array_like
+        ``[k, i1, i0]`` rows, shape (n, 3).
+    strategy : RuleBasedStrategy, optional
+        Regeneration rule and split settings (default settings if omitted).
+    n_speeds : int
+        Speed-coupling grid states per interval of each DP.
+    costs : TransitionCosts, optional
+        Transition costs; default those of the motors' rotor inertias.
+    batch : int
+        Designs per vectorised DP (whole number ≥ 1).
+    max_dp_designs : int, optional
+        Stop after solving this many DPs.
+    progress : bool
+        Show a progress bar (tqdm).
+
+    Returns
+    -------
+    JointBound
+        The bound, the best design found and the per-design figures.
+
+    Raises
+    ------
+    InputError
+        If ``designs`` is empty or ``batch`` is not a whole number ≥ 1.
+
+    Notes
+    -----
     Each design's transition-free per-step bound (:func:`per_step_bound_j`) is a lower bound of its DP
     objective; designs are solved in order of that bound (``batch`` designs per vectorised DP) until the
     next bound is not below the incumbent (relative margin 1e-9 for the golden-section tolerance).

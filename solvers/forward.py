@@ -2,33 +2,12 @@
 being told the cycle's speed (the paper's Simulink model, section 4; its Fig. 6 claim that the
 velocity follows the cycle closely).
 
-One time step (default dt = 0.1 s; the cycle is interpolated linearly between its samples):
-
-1. Driver: PI on the speed error ``e = v_ref − v`` with a feedforward of the reference
-   acceleration over the next step and of the road load at the actual speed:
-   ``a_cmd = a_ref + K_p·e + K_i·∫e dt`` and ``F_dem = road_load_force_n(v, a_cmd)`` (eq. (18); rolling
-   and grade included from rest on, as the driver means to move). The integrator stops while
-   traction is saturated (anti-windup) and is reset at standstill; with the feedforward off it is a
-   plain PI on the road-load-compensated car.
-2. Accelerator (eq. (22), ``T_motor = AP·f(ω_motor)``): ``AP = F_dem/F_full(v̄)``, clipped to [0, 1],
-   where ``F_full`` is the full-load envelope of :func:`solvers.performance.max_tractive_force_n`
-   (the best of MG1, MG2 and speed coupling with both motors' envelopes and the planetary's torque
-   ratio, eq. (6); the adhesion cap of (20)); the wheels get ``AP·F_full``. A negative demand is met
-   by the motors' regeneration and the friction brakes (the brakes hold the car at standstill).
-3. Vehicle: ``v_{n+1} = v_n + dt·(F − F_road(v̄))/(δ·m)`` with ``v̄ = (v_n + v_{n+1})/2``, the
-   interval scheme of DESIGN §2, solved by fixed-point iteration — so the interval's wheel force
-   is exactly the backward model's road load of the driven trace. From rest, a force below the
-   rolling (and grade) resistance leaves the car at rest; a step that does not converge raises.
-
-The powertrain controller — the rule-based mode from the actual speed (formulations.strategy, with
-its hysteresis and fallback) and in speed coupling the optimal split of eq. (26) via solvers.split
-— only decides *how* the motors produce the wheel force the driver asked for; it feeds back into
-the dynamics only through the capacity, and the full-load envelope is the largest capacity any
-mode has. So the motor operating points, the electrical energy and the battery (eqs. (24)–(25) of
-the driven trace are evaluated once, after the loop, by :func:`solvers.simulate.simulate_dual` on
-that trace — the one implementation of the modes, the split and the energy books. That every
-step the driver asked for is delivered by the mode the strategy picks is checked (``trace_miss``
-of that simulation is zero; tests/test_forward.py).
+Each time step (:func:`simulate_forward`): a PI driver (:class:`PIDriver`) asks for a wheel force, the
+accelerator of eq. (22) limits it to the full-load envelope of :func:`solvers.performance.max_tractive_force_n`,
+and the vehicle's speed follows by the interval scheme of DESIGN §2. The motor operating points, the split of
+eq. (26), the electrical energy and the battery (eqs. (24)–(25)) of the driven trace are then evaluated once by
+:func:`solvers.simulate.simulate_dual`, the one implementation of the modes and the energy books.
+:func:`compare_with_backward` sets the forward run beside the backward model.
 """
 
 from __future__ import annotations
@@ -55,7 +34,20 @@ _FIXED_POINT_ITERATIONS = 20  # per step; 2-4 are enough away from standstill, a
 
 @dataclass(frozen=True)
 class PIDriver:
-    """PI speed controller with feedforward (gains in 1/s and 1/s², acting on m/s -> m/s²)."""
+    """PI speed controller with feedforward, acting on the speed error (m/s) to command an acceleration (m/s²).
+
+    In :func:`simulate_forward` its wheel-force demand becomes the accelerator signal of eq. (22),
+    ``T_motor = AP·f(ω_motor)``, against the full-load envelope.
+
+    Attributes
+    ----------
+    kp_per_s : float
+        Proportional gain K_p, 1/s, ≥ 0.
+    ki_per_s2 : float
+        Integral gain K_i, 1/s², ≥ 0.
+    feedforward : bool
+        Feed forward the reference acceleration over the next step.
+    """
 
     kp_per_s: float = 2.0
     ki_per_s2: float = 0.5
@@ -72,7 +64,31 @@ class PIDriver:
 
 @dataclass
 class ForwardResult:
-    """A driven cycle. Sample arrays (n_samples,); step arrays (n_steps,)."""
+    """A driven cycle. Sample arrays (n_samples,); step arrays (n_steps,).
+
+    Attributes
+    ----------
+    reference : DriveCycle
+        The cycle as given.
+    trace : DriveCycle
+        The driven speed trace on the forward time grid.
+    speed_target_kmh : ndarray
+        The reference on the same grid, km/h (samples).
+    wheel_force_demand_n : ndarray
+        The driver's demand per step, N.
+    wheel_force_n : ndarray
+        What the wheels got (traction or total braking), N (steps).
+    full_load_force_n : ndarray
+        The full-load envelope ``F_full(v̄)`` per step, N.
+    accelerator : ndarray
+        AP in [0, 1] against the full-load envelope (0 while braking), per step.
+    mode_accelerator : ndarray
+        AP against the active mode's own envelope (eq. (22) per motor), per step.
+    saturated : ndarray of bool
+        Steps where the demand exceeded the full-load envelope.
+    simulation : SimulationResult
+        :func:`~solvers.simulate.simulate_dual` on ``trace`` (modes, split, energy, battery).
+    """
 
     reference: DriveCycle  # the cycle as given
     trace: DriveCycle  # the driven speed trace on the forward time grid
@@ -87,10 +103,12 @@ class ForwardResult:
 
     @property
     def time_s(self) -> np.ndarray:
+        """Sample times of the driven trace, s."""
         return self.trace.time_s
 
     @property
     def speed_actual_kmh(self) -> np.ndarray:
+        """Driven speed per sample, km/h."""
         return self.trace.speed_kmh
 
     @property
@@ -100,10 +118,12 @@ class ForwardResult:
 
     @property
     def max_speed_error_kmh(self) -> float:
+        """Largest absolute speed error, km/h."""
         return float(np.max(np.abs(self.speed_error_kmh)))
 
     @property
     def rms_speed_error_kmh(self) -> float:
+        """Root-mean-square speed error over the samples, km/h."""
         return float(np.sqrt(np.mean(self.speed_error_kmh**2)))
 
     @property
@@ -113,8 +133,25 @@ class ForwardResult:
 
 
 def resample_cycle(cycle: DriveCycle, dt_s: float) -> DriveCycle:
-    """The cycle on a uniform grid of about ``dt_s`` (an integer number of steps over its
-    duration), linear between samples (grade too)."""
+    """Resample a cycle on a uniform time grid, linearly between samples (grade too).
+
+    Parameters
+    ----------
+    cycle : DriveCycle
+        The cycle.
+    dt_s : float
+        Wanted step, s, > 0; the actual step divides the duration into an integer number of steps.
+
+    Returns
+    -------
+    DriveCycle
+        The resampled cycle, named ``"<name> (dt <step> s)"``.
+
+    Raises
+    ------
+    InputError
+        If ``dt_s`` is not positive.
+    """
     if not (np.isfinite(dt_s) and dt_s > 0):
         raise InputError(f"forward: dt_s must be positive, got {dt_s!r}")
     n = max(1, int(round(cycle.duration_s / dt_s)))
@@ -134,7 +171,67 @@ def simulate_forward(
     battery=True,
     soc_init: float = 0.9,
 ) -> ForwardResult:
-    """Drive ``cycle`` with ``driver`` in the car of ``powertrain`` (one design); see the module docstring."""
+    """Drive a cycle with a PI driver in the car of one design.
+
+    Parameters
+    ----------
+    cycle : DriveCycle
+        The reference cycle.
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain
+        Exactly one design.
+    strategy : RuleBasedStrategy, optional
+        Mode shift and split (default settings if omitted).
+    driver : PIDriver, optional
+        The driver (default gains if omitted).
+    dt_s : float
+        Time step, s (the cycle is interpolated linearly between its samples).
+    battery : bool or BatteryPack
+        As in :func:`~solvers.simulate.simulate_dual` (``True``: the paper's pack).
+    soc_init : float
+        Initial state of charge, 0–1.
+
+    Returns
+    -------
+    ForwardResult
+        The driven trace, the forces and accelerator signal per step, and its backward simulation.
+
+    Raises
+    ------
+    InputError
+        If ``powertrain`` holds more than one design or ``dt_s`` is not positive.
+    RuntimeError
+        If the interval scheme of a step does not converge.
+
+    Notes
+    -----
+    One time step:
+
+    1. Driver: PI on the speed error ``e = v_ref − v`` with a feedforward of the reference acceleration over
+       the next step and of the road load at the actual speed: ``a_cmd = a_ref + K_p·e + K_i·∫e dt`` and
+       ``F_dem = road_load_force_n(v, a_cmd)`` (eq. (18); rolling and grade included from rest on, as the
+       driver means to move). The integrator stops while traction is saturated (anti-windup) and is reset at
+       standstill; with the feedforward off it is a plain PI on the road-load-compensated car.
+    2. Accelerator (eq. (22), ``T_motor = AP·f(ω_motor)``): ``AP = F_dem/F_full(v̄)``, clipped to [0, 1],
+       where ``F_full`` is the full-load envelope of :func:`solvers.performance.max_tractive_force_n` (the best
+       of MG1, MG2 and speed coupling with both motors' envelopes and the planetary's torque ratio, eq. (6);
+       the adhesion cap of eq. (20)); the wheels get ``AP·F_full``. A negative demand is met by the motors'
+       regeneration and the friction brakes (the brakes hold the car at standstill).
+    3. Vehicle: ``v_{n+1} = v_n + dt·(F − F_road(v̄))/(δ·m)`` with ``v̄ = (v_n + v_{n+1})/2``, the interval
+       scheme of DESIGN §2, solved by fixed-point iteration, so the interval's wheel force is exactly the
+       backward model's road load of the driven trace. From rest, a force below the rolling (and grade)
+       resistance leaves the car at rest.
+
+    The powertrain controller (the rule-based mode from the actual speed, with its hysteresis and fallback,
+    and in speed coupling the optimal split of eq. (26)) only decides how the motors produce the wheel force
+    the driver asked for; it feeds back into the dynamics only through the capacity, and the full-load
+    envelope is the largest capacity any mode has. So the motor operating points, the electrical energy and
+    the battery (eqs. (24)–(25)) of the driven trace are evaluated once, after the loop, by
+    :func:`solvers.simulate.simulate_dual` on that trace. That every step the driver asked for is delivered
+    by the mode the strategy picks is checked (``trace_miss`` of that simulation is zero;
+    tests/test_forward.py).
+    """
     if powertrain.n_designs != 1:
         raise InputError(f"forward: one design at a time (a forward run is sequential), got {powertrain.n_designs}")
     strategy = strategy or RuleBasedStrategy()
@@ -235,14 +332,39 @@ def compare_with_backward(
     soc_init: float = 0.9,
     battery=True,
 ) -> tuple[dict, ForwardResult]:
-    """The forward run beside the backward model on the same cycle (ΔSOC × nominal pack energy).
+    """Set the forward run beside the backward model on the same cycle (ΔSOC × nominal pack energy).
 
-    Keys: ``cycle``, ``max_speed_error_kmh``, ``rms_speed_error_kmh``, ``energy_forward_kwh``,
-    ``energy_backward_kwh`` (simulate_dual on the cycle as given), ``gap_pct`` (forward vs backward),
-    and for the reasons of the gap ``energy_backward_resampled_kwh`` (the backward model on the
-    cycle interpolated to the forward grid), ``saturated_steps``, ``trace_miss_steps`` (of the
-    driven trace under the strategy: 0 when every demand was delivered), ``max_accelerator`` (the
-    largest AP against the active mode's envelope), ``energy_measure`` and ``dt_s``."""
+    Parameters
+    ----------
+    cycle : DriveCycle
+        The cycle.
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain
+        Exactly one design.
+    strategy : RuleBasedStrategy, optional
+        Mode shift and split (default settings if omitted).
+    driver : PIDriver, optional
+        The driver (default gains if omitted).
+    dt_s : float
+        Time step of the forward run, s.
+    soc_init : float
+        Initial state of charge, 0–1.
+    battery : bool or BatteryPack
+        As in :func:`~solvers.simulate.simulate_dual` (``True``: the paper's pack).
+
+    Returns
+    -------
+    summary : dict
+        ``cycle``, ``max_speed_error_kmh``, ``rms_speed_error_kmh``, ``energy_forward_kwh``,
+        ``energy_backward_kwh`` (simulate_dual on the cycle as given), ``gap_pct`` (forward vs backward, %),
+        and for the reasons of the gap ``energy_backward_resampled_kwh`` (the backward model on the cycle
+        interpolated to the forward grid), ``saturated_steps``, ``trace_miss_steps`` (of the driven trace
+        under the strategy: 0 when every demand was delivered), ``max_accelerator`` (the largest AP against
+        the active mode's envelope), ``energy_measure`` and ``dt_s`` (s). Energies in kWh.
+    forward : ForwardResult
+        The forward run.
+    """
     strategy = strategy or RuleBasedStrategy()
     forward = simulate_forward(cycle, vehicle, powertrain, strategy, driver, dt_s, battery=battery, soc_init=soc_init)
     backward = float(simulate_dual(cycle, vehicle, powertrain, strategy, battery=battery,

@@ -1,18 +1,12 @@
 """Exhaustive enumeration of a regular (k, i1, i0) grid: the design-level exact benchmark of the PSO
 (DESIGN §4.1). Same objective as the PSO (:class:`solvers.objective.DesignObjective`), same box
-(:func:`solvers.objective.search_box`).
+(:func:`formulations.transmission.search_box`).
 
 The grid points are whole multiples of the resolution (so 2.4, 1.8, 4.1 lie on a 0.05 or 0.1 grid)
-inside the box. Designs that violate (19)-(21) are filtered out before any simulation; the rest are
+inside the box. Designs that violate eqs. (19)–(21) are filtered out before any simulation; the rest are
 simulated in vectorised chunks (one ``simulate_dual`` call per cycle and chunk), with a tqdm bar.
-The best design is the lowest-energy design that is feasible (constraints and trace).
-
-A full 0.05 grid over the box is ~3·10^5 points, of which ~10^5 pass (19)-(21): minutes of compute.
-:func:`run_refined_grid` is the cheaper variant the study uses by default: a coarse grid over the
-whole box, then the fine grid in the neighbourhood (± ``window`` coarse steps) of the ``n_best``
-best coarse designs. It does not look at the PSO's answer, so it remains an independent check; it
-assumes the objective does not hide a narrow basin between coarse points (the coarse table is
-kept so that assumption can be inspected).
+The best design is the lowest-energy design that is feasible (constraints and trace). :func:`run_grid`
+enumerates the whole box; :func:`run_refined_grid` is the cheaper variant the study uses by default.
 """
 
 from __future__ import annotations
@@ -46,7 +40,25 @@ def _resolutions(resolution) -> np.ndarray:
 
 
 def design_grid(box: SearchBox, resolution=DEFAULT_RESOLUTION) -> np.ndarray:
-    """All grid points (multiples of ``resolution``, one value or one per variable) in ``box``, (n, 3)."""
+    """List all grid points of a search box.
+
+    Parameters
+    ----------
+    box : SearchBox
+        Bounds of ``(k, i1, i0)``.
+    resolution : float or array_like
+        Grid step, one value or one per variable (k, i1, i0), > 0; points are whole multiples of it.
+
+    Returns
+    -------
+    ndarray
+        ``[k, i1, i0]`` rows, shape (n, 3), in ``box``.
+
+    Raises
+    ------
+    InputError
+        If a resolution is not positive or leaves an axis without points.
+    """
     res = _resolutions(resolution)
     axes = [_axis(lo, hi, r) for lo, hi, r in zip(box.lower, box.upper, res, strict=True)]
     if any(a.size == 0 for a in axes):
@@ -57,18 +69,47 @@ def design_grid(box: SearchBox, resolution=DEFAULT_RESOLUTION) -> np.ndarray:
 
 @dataclass
 class GridResult:
-    """Every feasible-by-(19)-(21) design of the grid with its energy; ``best`` is the optimum."""
+    """Every design of the grid that satisfies eqs. (19)–(21), with its energy; ``best`` is the optimum.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per simulated design: ``k``, ``i1``, ``i0``, ``energy_kwh``, ``<cycle>_kwh`` per cycle,
+        ``g_trace_miss_kwh`` (kWh) and ``feasible``.
+    best : PlanetaryDesign
+        The lowest-energy feasible design.
+    best_energy_kwh : float
+        Its energy summed over the cycles, kWh.
+    best_per_cycle_kwh : dict
+        Its energy per cycle name, kWh.
+    n_grid : int
+        Grid points in the box.
+    n_simulated : int
+        Points that passed eqs. (19)–(21) and were simulated.
+    resolution : list of float
+        Grid step of k, i1, i0.
+    elapsed_s : float
+        Wall-clock time of the run, s.
+    """
 
     table: pd.DataFrame  # k, i1, i0, energy_kwh, <cycle>_kwh..., g_trace_miss_kwh, feasible
     best: PlanetaryDesign
     best_energy_kwh: float
     best_per_cycle_kwh: dict[str, float]
     n_grid: int  # grid points in the box
-    n_simulated: int  # points that passed (19)-(21)
+    n_simulated: int  # points that passed eqs. (19)–(21)
     resolution: list[float]
     elapsed_s: float
 
     def as_dict(self) -> dict:
+        """Summarise the result for results.json.
+
+        Returns
+        -------
+        dict
+            ``k``, ``i1``, ``i0`` and ``energy_kwh`` (kWh) of the best design, ``per_cycle_kwh``, ``n_grid``,
+            ``n_simulated`` and ``resolution``; ``elapsed_s`` is left out (results.json is seed-deterministic).
+        """
         return {"k": self.best.k, "i1": self.best.i1, "i0": self.best.i0, "energy_kwh": self.best_energy_kwh,
                 "per_cycle_kwh": self.best_per_cycle_kwh, "n_grid": self.n_grid, "n_simulated": self.n_simulated,
                 "resolution": self.resolution}  # elapsed_s stays out: results.json is seed-deterministic
@@ -77,7 +118,27 @@ class GridResult:
 def evaluate_designs(
     objective: DesignObjective, designs: np.ndarray, progress: bool = True, chunk: int = 256, desc: str = "grid"
 ) -> pd.DataFrame:
-    """Pre-filter ``designs`` by (19)-(21) and simulate the rest in chunks; one row per simulated design."""
+    """Pre-filter designs by eqs. (19)–(21) and simulate the rest in chunks.
+
+    Parameters
+    ----------
+    objective : DesignObjective
+        The objective (cycles, vehicle, motors, strategy).
+    designs : ndarray
+        ``[k, i1, i0]`` rows, shape (n, 3).
+    progress : bool
+        Show a tqdm bar.
+    chunk : int
+        Designs per vectorised evaluation.
+    desc : str
+        Label of the progress bar.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per simulated design: ``k``, ``i1``, ``i0``, ``energy_kwh``, ``<cycle>_kwh`` per cycle,
+        ``g_trace_miss_kwh`` (kWh) and ``feasible``.
+    """
     x = np.asarray(designs, dtype=float)
     spec1, spec2 = objective.mg1.spec, objective.mg2.spec
     keep = is_feasible(x[:, 0], x[:, 1], x[:, 2], objective.vehicle, spec1, spec2)
@@ -127,7 +188,31 @@ def run_grid(
     progress: bool = True,
     chunk: int = 256,
 ) -> GridResult:
-    """Enumerate the regular grid of ``resolution`` over ``box`` (default: the PSO's box)."""
+    """Enumerate the regular grid over a search box and find its best feasible design.
+
+    Parameters
+    ----------
+    objective : DesignObjective, optional
+        The objective; default :class:`~solvers.objective.DesignObjective` with its defaults.
+    resolution : float or array_like
+        Grid step, one value or one per variable (k, i1, i0).
+    box : SearchBox, optional
+        Bounds of ``(k, i1, i0)``; default the PSO's box (:func:`formulations.transmission.search_box`).
+    progress : bool
+        Show a tqdm bar.
+    chunk : int
+        Designs per vectorised evaluation.
+
+    Returns
+    -------
+    GridResult
+        The table of simulated designs and the optimum.
+
+    Raises
+    ------
+    InputError
+        If no design of the grid is feasible.
+    """
     objective = objective or DesignObjective()
     box = box or search_box(objective.vehicle, objective.mg1.spec, objective.mg2.spec)
     start = time.perf_counter()
@@ -140,6 +225,20 @@ def run_grid(
 
 @dataclass
 class RefinedGridResult(GridResult):
+    """Result of :func:`run_refined_grid`: a :class:`GridResult` over the fine and coarse points.
+
+    Attributes
+    ----------
+    coarse : GridResult or None
+        The coarse run (kept so that its table can be inspected).
+    coarse_resolution : list of float or None
+        Coarse grid step of k, i1, i0.
+    window : int
+        Half-width of each fine neighbourhood, in coarse steps.
+    n_best : int
+        Number of best coarse designs refined.
+    """
+
     coarse: GridResult | None = None
     coarse_resolution: list[float] | None = None
     window: int = 0
@@ -156,8 +255,45 @@ def run_refined_grid(
     progress: bool = True,
     chunk: int = 256,
 ) -> RefinedGridResult:
-    """Coarse grid over the box, then the fine grid within ± ``window`` coarse steps of the
-    ``n_best`` best feasible coarse designs (fine points are multiples of ``resolution``)."""
+    """Search a coarse grid over the box, then the fine grid around its best designs.
+
+    Parameters
+    ----------
+    objective : DesignObjective, optional
+        The objective; default :class:`~solvers.objective.DesignObjective` with its defaults.
+    resolution : float or array_like
+        Fine grid step (fine points are multiples of it), one value or one per variable.
+    coarse_resolution : float or array_like
+        Coarse grid step, one value or one per variable.
+    window : int
+        Half-width of each fine neighbourhood, in coarse steps (≥ 1).
+    n_best : int
+        Number of best feasible coarse designs to refine (≥ 1).
+    box : SearchBox, optional
+        Bounds of ``(k, i1, i0)``; default the PSO's box.
+    progress : bool
+        Show tqdm bars.
+    chunk : int
+        Designs per vectorised evaluation.
+
+    Returns
+    -------
+    RefinedGridResult
+        The fine and coarse designs in one table, the optimum and the coarse run.
+
+    Raises
+    ------
+    InputError
+        If ``window`` or ``n_best`` is below 1, or no design is feasible.
+
+    Notes
+    -----
+    A full 0.05 grid over the box is ~3·10^5 points, of which ~10^5 pass eqs. (19)–(21). This variant grids
+    the whole box coarsely, then grids finely the neighbourhood (± ``window`` coarse steps) of the ``n_best``
+    best coarse designs. It does not look at the PSO's answer, so it remains an independent check; it
+    assumes the objective does not hide a narrow basin between coarse points (the coarse table is kept so
+    that assumption can be inspected).
+    """
     if window < 1 or n_best < 1:
         raise InputError("refined grid: window and n_best must be ≥ 1")
     objective = objective or DesignObjective()

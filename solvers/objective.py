@@ -1,39 +1,14 @@
 """The transmission-design objective of section 3.3.2, eqs. (16)–(18), for a batch of designs.
 
 Variables (eq. (16)): ``X = [k, i1, i0]``, one design per row of an (n, 3) array. Objective (eq. (17)):
-the energy the motors draw over several cycles, ``Q = ∫ ΔP/η_motor dt`` with ΔP the road-load
-power of eq. (18) — here the backward simulation of :func:`solvers.simulate.simulate_dual` under
-the rule-based strategy with the optimal split (the road load, the mode kinematics, the motor
-losses and the transmission efficiency all come from there). Constraints: (19)-(21) from
-:func:`formulations.transmission.constraint_values` and a trace-miss constraint (a design that
-cannot deliver the cycle is infeasible, not cheap — DESIGN §2), all as ``g ≤ 0``.
-
-Trace misses: a design misses the trace at an interval where it delivers less wheel power than asked
-(:meth:`solvers.simulate.SimulationResult.trace_miss_mask`, the steps ``summary()["trace_miss"]``
-counts). Intervals that no car of this class can follow are excused from the constraint (they are
-counted and reported, never hidden): a wheel force above the adhesion limit ``F_Z·φ`` of constraint
-(20), or a wheel power above the two motors' combined peak power through η_t. The real-road stand-ins
-contain a few such intervals (Zibo_urban: 3 intervals at up to 3.8 m/s², i.e. 7.2 kN against 6.4 kN of
-adhesion), which would otherwise make every design infeasible.
-
-Energy measure (``measure``):
-
-* ``"terminal"`` (default): the DC-bus energy ``∫ (P_el,MG1 + P_el,MG2) dt`` summed over the cycles
-  (= the battery terminal energy; the battery model is skipped). This is eq. (17) as written — the
-  motors' electrical energy, which contains the motor and transmission efficiencies and nothing
-  else — and it halves the cost of an evaluation (the SOC fixed point is about as expensive as the
-  rest of the simulation on long cycles).
-* ``"soc"``: the paper's reporting figure ΔSOC × nominal pack energy (battery included). It adds the
-  pack's I²R loss and the OCV/U_nom factor, both increasing functions of the terminal energy on a
-  given cycle, so the ranking of designs is the same to within the battery's small nonlinearity
-  (tests/test_pso.py checks the rank correlation on random feasible designs).
-
-Cycles: the paper uses China_CITY, Zibo_suburban and UDDS. China_CITY is not public (data/cycles/
-README.md); as in the shipped study configuration (data/configs/study.toml) its stand-in is the
-real-road urban stand-in ``Zibo_urban`` of :mod:`iotools.real_road` (14.5 km/h; the paper's
-design targets Chinese city driving), and ``Zibo_suburban`` is that module's suburban stand-in.
-Any list of cycle names or
-DriveCycle objects can be given instead.
+the energy the motors draw over several cycles, ``Q = ∫ ΔP/η_motor dt`` with ΔP the road-load power of
+eq. (18); here the backward simulation of :func:`solvers.simulate.simulate_dual` under the rule-based
+strategy with the optimal split (the road load, the mode kinematics, the motor losses and the transmission
+efficiency all come from there). Constraints, all as ``g ≤ 0``: eqs. (19)–(21) from
+:func:`formulations.transmission.constraint_values` and a trace-miss constraint (a design that cannot
+deliver the cycle is infeasible, not cheap; DESIGN §2). :class:`DesignObjective` evaluates them (the energy
+measures and the excused trace misses are described there); :func:`objective_cycles` loads the paper's
+cycles with their stand-ins.
 """
 
 from __future__ import annotations
@@ -48,12 +23,13 @@ from formulations.cycle import DriveCycle
 from formulations.demand import WheelDemand, wheel_demand
 from formulations.design import K_BOUNDS
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC, MotorModel, make_motor
+from formulations.motor import MG1_SPEC, MG2_SPEC, MotorModel
 from formulations.planetary import DualMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import adhesion_force_n, constraint_values
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
+from iotools.components import make_motor
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual
 
@@ -81,15 +57,60 @@ def resolve_cycle_name(name: str) -> str:
 
 
 def unavoidable_miss(demand: WheelDemand, vehicle: Vehicle, mg1=MG1_SPEC, mg2=MG2_SPEC) -> np.ndarray:
-    """Intervals no design of the class can follow (n_steps,): wheel force above the adhesion limit
-    of (20), or wheel power above (P_peak,MG1 + P_peak,MG2)·η_t."""
+    """Find the intervals that no design of the class can follow.
+
+    Parameters
+    ----------
+    demand : WheelDemand
+        The cycle's wheel demand, arrays (n_steps,).
+    vehicle : Vehicle
+        The vehicle (wheel radius, adhesion, η_t).
+    mg1, mg2 : MotorSpec
+        The motors' ratings (peak power, W).
+
+    Returns
+    -------
+    ndarray of bool
+        Shape (n_steps,): wheel force above the adhesion limit ``F_Z·φ`` of eq. (20), or wheel power above
+        ``(P_peak,MG1 + P_peak,MG2)·η_t``.
+
+    Notes
+    -----
+    These intervals are excused from the trace-miss constraint (they are counted and reported, never
+    hidden). The real-road stand-ins contain a few (Zibo_urban: 3 intervals at up to 3.8 m/s², i.e. 7.2 kN
+    against 6.4 kN of adhesion), which would otherwise make every design infeasible.
+    """
     force_n = demand.torque_nm / vehicle.wheel_radius_m
     peak_w = (mg1.peak_power_w + mg2.peak_power_w) * vehicle.transmission_efficiency
     return (force_n > adhesion_force_n(vehicle)) | (demand.power_w > peak_w)
 
 
 def objective_cycles(cycles: Iterable[str | DriveCycle] | None = None) -> tuple[DriveCycle, ...]:
-    """The cycles of the objective (default: the paper's three, with stand-ins), loaded."""
+    """Load the cycles of the objective.
+
+    Parameters
+    ----------
+    cycles : iterable of str or DriveCycle, optional
+        Cycle names (through :func:`resolve_cycle_name` and :func:`iotools.cycles.load_cycle`) or cycles;
+        default the paper's three, :data:`PAPER_OBJECTIVE_CYCLES`.
+
+    Returns
+    -------
+    tuple of DriveCycle
+        The loaded cycles.
+
+    Raises
+    ------
+    InputError
+        If ``cycles`` is empty or a name cannot be loaded.
+
+    Notes
+    -----
+    The paper uses China_CITY, Zibo_suburban and UDDS. China_CITY is not public (data/cycles/README.md); as
+    in the shipped study configuration (data/configs/study.toml) its stand-in is the real-road urban stand-in
+    ``Zibo_urban`` of :mod:`iotools.real_road` (14.5 km/h; the paper's design targets Chinese city driving),
+    and ``Zibo_suburban`` is that module's suburban stand-in.
+    """
     items = PAPER_OBJECTIVE_CYCLES if cycles is None else tuple(cycles)
     if not items:
         raise InputError("objective: give at least one cycle")
@@ -97,7 +118,23 @@ def objective_cycles(cycles: Iterable[str | DriveCycle] | None = None) -> tuple[
 
 
 def as_designs(designs) -> np.ndarray:
-    """An (n, 3) float array of (k, i1, i0); raises InputError on a bad shape or non-finite values."""
+    """Check designs and return them as an (n, 3) float array.
+
+    Parameters
+    ----------
+    designs : array_like
+        ``(k, i1, i0)`` of one design, shape (3,), or of n designs, shape (n, 3) (eq. (16)).
+
+    Returns
+    -------
+    ndarray
+        Shape (n, 3), float.
+
+    Raises
+    ------
+    InputError
+        On a bad shape or non-finite values.
+    """
     x = np.asarray(designs, dtype=float)
     if x.ndim == 1:
         x = x[None, :]
@@ -112,10 +149,27 @@ def as_designs(designs) -> np.ndarray:
 class ObjectiveValues:
     """Objective and constraints of a batch of n designs.
 
-    ``energy_kwh`` (n,) is the total over the cycles (+inf where (19)-(21) or the k bounds fail:
-    such designs are not simulated); ``per_cycle_kwh`` (n, n_cycles); ``constraints`` (n, 4) are
-    ``g ≤ 0`` values in the order of :data:`CONSTRAINT_NAMES` (the last is the missed wheel energy
-    summed over the cycles, kWh); ``feasible`` = all ``g ≤ 0`` and the energy is finite."""
+    Attributes
+    ----------
+    designs : ndarray
+        ``[k, i1, i0]`` rows, shape (n, 3).
+    energy_kwh : ndarray
+        The energy (eq. (17), by ``measure``) summed over the cycles, kWh, shape (n,); +inf where
+        eqs. (19)–(21) or the k bounds fail (such designs are not simulated).
+    per_cycle_kwh : ndarray
+        The energy per cycle, kWh, shape (n, n_cycles).
+    constraints : ndarray
+        ``g ≤ 0`` values, shape (n, 4), in the order of :data:`CONSTRAINT_NAMES` (the last is the missed
+        wheel energy summed over the cycles, kWh).
+    miss_steps : ndarray of int
+        Steps with a trace miss (excused ones included), shape (n, n_cycles).
+    excused_steps : ndarray of int
+        Steps no design can follow (not counted in the constraint), shape (n_cycles,).
+    simulated : ndarray of bool
+        Designs that were simulated, shape (n,).
+    feasible : ndarray of bool
+        All ``g ≤ 0`` and the energy is finite, shape (n,).
+    """
 
     designs: np.ndarray
     energy_kwh: np.ndarray
@@ -129,10 +183,50 @@ class ObjectiveValues:
 
 @dataclass
 class DesignObjective:
-    """Eqs. (16)-(18) over ``cycles`` for batches of designs (the PSO's and the grid's objective).
+    """The objective of eqs. (16)–(18) over ``cycles`` for batches of designs (the PSO's and the grid's).
 
     One ``simulate_dual`` call per cycle for the whole batch (chunked so that a call holds at most
-    ``max_design_steps`` design-steps); designs that violate (19)-(21) are not simulated.
+    ``max_design_steps`` design-steps); designs that violate eqs. (19)–(21) are not simulated.
+
+    Attributes
+    ----------
+    cycles : sequence of DriveCycle
+        The cycles (default :func:`objective_cycles`).
+    vehicle : Vehicle
+        The vehicle.
+    mg1, mg2 : MotorModel, optional
+        The motors (default the paper's MG1 and MG2 with the default loss model).
+    strategy : RuleBasedStrategy
+        Mode shift and split.
+    measure : {"terminal", "soc"}
+        The energy measure (see Notes).
+    soc_init : float
+        Initial state of charge of measure ``"soc"``, 0–1.
+    battery : BatteryPack, optional
+        The pack of measure ``"soc"`` (default: the paper's).
+    max_design_steps : int
+        Designs × steps per ``simulate_dual`` call (bounds the memory).
+    n_evaluations : int
+        Designs evaluated so far (simulated or not).
+
+    Notes
+    -----
+    Energy measure (``measure``):
+
+    - ``"terminal"`` (default): the DC-bus energy ``∫ (P_el,MG1 + P_el,MG2) dt`` summed over the cycles
+      (= the battery terminal energy; the battery model is skipped). This is eq. (17) as written, the
+      motors' electrical energy, which contains the motor and transmission efficiencies and nothing else,
+      and it halves the cost of an evaluation (the SOC fixed point is about as expensive as the rest of the
+      simulation on long cycles).
+    - ``"soc"``: the paper's reporting figure ΔSOC × nominal pack energy (battery included). It adds the
+      pack's I²R loss and the OCV/U_nom factor, both increasing functions of the terminal energy on a given
+      cycle, so the ranking of designs is the same to within the battery's small nonlinearity
+      (tests/test_pso.py checks the rank correlation on random feasible designs).
+
+    Trace misses: a design misses the trace at an interval where it delivers less wheel power than asked
+    (:meth:`solvers.simulate.SimulationResult.trace_miss_mask`, the steps ``summary()["trace_miss"]``
+    counts). Intervals that no car of this class can follow (:func:`unavoidable_miss`) are excused from the
+    constraint.
     """
 
     cycles: Sequence[DriveCycle] = field(default_factory=objective_cycles)
@@ -166,19 +260,46 @@ class DesignObjective:
 
     @property
     def cycle_names(self) -> list[str]:
+        """Names of the cycles, in order."""
         return [c.name for c in self.cycles]
 
     @property
     def n_steps(self) -> int:
+        """Total number of intervals over the cycles."""
         return int(sum(d.dt_s.size for d in self._demands))
 
     def design_constraints(self, designs) -> np.ndarray:
-        """(19)-(21) as ``g ≤ 0``, (n, 3); the k bounds are the search box's, checked separately."""
+        """Evaluate the design constraints eqs. (19)–(21) as ``g ≤ 0``.
+
+        Parameters
+        ----------
+        designs : array_like
+            ``[k, i1, i0]`` rows, shape (n, 3) or (3,).
+
+        Returns
+        -------
+        ndarray
+            Shape (n, 3): grade, adhesion and top-speed constraints. The k bounds are the search box's,
+            checked separately.
+        """
         x = as_designs(designs)
         return constraint_values(x[:, 0], x[:, 1], x[:, 2], self.vehicle, self.mg1.spec, self.mg2.spec)
 
     def evaluate(self, designs, tol: float = 1e-12) -> ObjectiveValues:
-        """Energy and constraints of every design in ``designs`` (n, 3)."""
+        """Compute the energy and constraints of every design.
+
+        Parameters
+        ----------
+        designs : array_like
+            ``[k, i1, i0]`` rows, shape (n, 3) or (3,).
+        tol : float
+            Tolerance of eqs. (19)–(21): designs with a ``g`` above it are not simulated.
+
+        Returns
+        -------
+        ObjectiveValues
+            Energy in kWh and ``g ≤ 0`` constraints per design.
+        """
         x = as_designs(designs)
         n, n_c = x.shape[0], len(self.cycles)
         g = np.zeros((n, 4))

@@ -1,7 +1,7 @@
 """Energy against acceleration by NSGA-II (pymoo) over the (k, i1, i0) box: two objectives, both
 minimised — the ΔSOC energy summed over the cycles (:class:`solvers.objective.DesignObjective`,
 ``measure="soc"``) and the full-load 0-100 km/h time (:func:`solvers.performance.acceleration_times_s`)
-— subject to (19)-(21) and trace-miss-free driving. The front is the set of feasible non-dominated
+— subject to eqs. (19)–(21) and trace-miss-free driving. The front is the set of feasible non-dominated
 designs among *all* designs evaluated during the run (an archive). Deterministic for a given seed.
 """
 
@@ -32,7 +32,22 @@ _INFEASIBLE_VALUE = 1e6  # objective value handed to pymoo for a design that was
 @dataclass(frozen=True)
 class ParetoSettings:
     """NSGA-II settings (pymoo 0.6 defaults otherwise: random initial population, SBX crossover
-    η = 15, polynomial mutation η = 20, binary tournament, rank-and-crowding survival)."""
+    η = 15, polynomial mutation η = 20, binary tournament, rank-and-crowding survival).
+
+    Attributes
+    ----------
+    pop_size : int
+        Population size, ≥ 4.
+    n_gen : int
+        Number of generations, ≥ 1.
+    cycles : tuple of str
+        Cycles of the energy objective.
+    accel_speed_kmh : float
+        Target speed of the acceleration objective, km/h.
+    coupling_points : int
+        ω_MG1 grid points of the speed-coupling torque capacity in the full-load run
+        (:func:`solvers.performance.acceleration_times_s`).
+    """
 
     pop_size: int = 40
     n_gen: int = 40
@@ -48,7 +63,23 @@ class ParetoSettings:
 
 
 class TwoObjectives:
-    """Energy (ΔSOC, summed over the cycles) and 0-100 km/h time of a batch of designs (n, 3)."""
+    """Energy (ΔSOC, summed over the cycles) and 0-100 km/h time of a batch of designs (n, 3).
+
+    Parameters
+    ----------
+    settings : ParetoSettings
+        Cycles, acceleration target and envelope resolution.
+    vehicle : Vehicle
+        The car.
+    mg1, mg2 : MotorModel
+        The motor models.
+    strategy : RuleBasedStrategy
+        The energy objective's strategy.
+    battery : BatteryPack
+        The pack of the ΔSOC energy.
+    soc_init : float
+        Initial SOC of every cycle, fraction.
+    """
 
     def __init__(self, settings: ParetoSettings, vehicle: Vehicle, mg1: MotorModel, mg2: MotorModel,
                  strategy: RuleBasedStrategy, battery: BatteryPack, soc_init: float) -> None:
@@ -61,6 +92,21 @@ class TwoObjectives:
         )
 
     def evaluate(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Both objectives and the constraints of a batch of designs.
+
+        Parameters
+        ----------
+        x : ndarray
+            Designs (k, i1, i0), shape (n, 3).
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``energy_kwh`` (n,) ΔSOC energy summed over the cycles, kWh (+inf where not simulated);
+            ``per_cycle_kwh`` (n, n_cycles), kWh; ``accel_s`` (n,) time to the target speed, s (+inf
+            where not simulated or not reached); ``constraints`` (n, 4) ``g ≤ 0`` values of
+            :data:`solvers.objective.CONSTRAINT_NAMES`; ``feasible`` (n,) bool.
+        """
         values = self.energy.evaluate(x)
         accel = np.full(x.shape[0], np.inf)
         run = values.simulated  # designs that pass (19)-(21); the others are infeasible anyway
@@ -73,7 +119,33 @@ class TwoObjectives:
 
 
 def run_nsga2(objectives: TwoObjectives, settings: ParetoSettings, seed: int, progress: bool = False):
-    """Run NSGA-II; returns (front designs (m, 3), their evaluation dict, number of evaluations)."""
+    """Run NSGA-II and return the non-dominated front of every design it evaluated.
+
+    Parameters
+    ----------
+    objectives : TwoObjectives
+        The batch objective.
+    settings : ParetoSettings
+        Population size and number of generations.
+    seed : int
+        pymoo's seed (the run is deterministic for a given seed).
+    progress : bool
+        Show a tqdm bar over the generations.
+
+    Returns
+    -------
+    designs : ndarray
+        Front designs (k, i1, i0), shape (m, 3), by increasing energy.
+    values : dict of str to ndarray
+        Their evaluation (the keys of :meth:`TwoObjectives.evaluate`), first axis m.
+    n_evaluated : int
+        Number of designs evaluated during the run (repeats included).
+
+    Raises
+    ------
+    RuntimeError
+        When no evaluated design is feasible.
+    """
     box = search_box(objectives.vehicle, objectives.mg1.spec, objectives.mg2.spec)
     archive: list[tuple[np.ndarray, dict]] = []
 
@@ -106,7 +178,20 @@ def run_nsga2(objectives: TwoObjectives, settings: ParetoSettings, seed: int, pr
 
 
 def dominated(point: np.ndarray, front: np.ndarray) -> bool:
-    """Whether some front point is no worse in both objectives and better in one."""
+    """Whether some front point is no worse in both objectives and better in one.
+
+    Parameters
+    ----------
+    point : ndarray
+        Objective values of one design, shape (2,).
+    front : ndarray
+        Objective values of the front, shape (m, 2), in the same units.
+
+    Returns
+    -------
+    bool
+        True when ``point`` is dominated by a point of ``front``.
+    """
     return bool(np.any(np.all(front <= point, axis=1) & np.any(front < point, axis=1)))
 
 

@@ -1,39 +1,16 @@
 """Full-load performance: acceleration times, top speed and gradeability (Table 1's targets).
 
-At full accelerator every design has, at each speed, a *full-load envelope*: the largest tractive
-force at the wheels over the modes it can use there. For the planetary car that is the best of
+At full accelerator every design has, at each speed, a full-load envelope: the largest tractive force at
+the wheels over the modes it can use there, capped by the adhesion ``F_Z·φ`` of eq. (20)
+(:func:`max_tractive_force_n`). The planetary car's modes are MG1 (eqs. (1)–(2)), MG2 (eqs. (3)–(4)) and
+speed coupling (eqs. (5)–(6)); the single-motor baseline is the Table 1 motor through i0 = 8.28. Mode
+changes are taken as instantaneous and the battery as able to supply the motors' peak power. From the
+envelope: :func:`acceleration_times_s` (0-50, 0-100 km/h), :func:`top_speed_kmh` and
+:func:`gradeability_pct` (at 20 km/h); :func:`full_load_performance` gathers them.
 
-* MG1 mode (ring locked): carrier torque ``(1+k)·T_MG1,max(ω_MG1)`` with ω_MG1 from eq. (1),
-* MG2 mode (sun locked): ``i1·(1+k)/k·T_MG2,max(ω_MG2)`` with ω_MG2 from eq. (3),
-* speed coupling: the carrier-torque capacity of eq. (6) at the carrier speed, both motors within
-  their envelopes and maximum speeds for some split of eq. (5)
-  (:func:`solvers.split.coupling_torque_capacity_nm`, a grid over ω_MG1 — a feasible point, so a
-  lower bound; ``coupling_points`` sets its resolution),
-
-passed to the wheels through i0 and η_t (:func:`formulations.planetary.wheel_torque_nm`) and capped
-by the adhesion of the driven axle, ``F_Z·φ`` of constraint (20)
-(:func:`formulations.transmission.adhesion_force_n`, the level-road axle load). The single-motor
-baseline is the Table 1 motor's envelope through i0 = 8.28 (the same adhesion cap). Mode changes
-are taken as instantaneous and the battery as able to supply the motors' peak power.
-
-* Acceleration (0-50, 0-100 km/h): ``dv/dt = (F_full(v) − F_road(v))/(δ·m)`` with the road load of
-  eq. (18) on the level (:func:`formulations.vehicle.road_load_force_n`). Integrated by a fixed-step
-  classical Runge-Kutta scheme (RK4, default dt = 0.01 s) vectorised over designs — one step advances
-  every design, which a per-design ``solve_ivp`` with a terminal event would not. The envelope is
-  tabulated on a uniform speed grid (default 0.05 m/s) once per design and interpolated linearly
-  inside the RK4 stages; the time a target speed is crossed is interpolated linearly inside its
-  step. tests/test_performance.py checks the result against ``∫ δ·m dv/(F − F_road)`` by
-  ``scipy.integrate.quad`` on the exact envelope.
-* Top speed: the lowest speed at which the envelope falls below the level-road load, i.e. the
-  speed the car settles at when accelerating from rest at full load; it never exceeds the
-  kinematic limit (all motors at their maximum speeds: eq. (5)/(21) for the planetary car). Found on
-  a speed grid and refined by bisection on the exact envelope.
-* Gradeability at a speed (Table 1: 20 km/h): the steepest grade whose road load, aero at that
-  speed included, the envelope can hold: ``m·g·(f·cos α + sin α) = F_full(u) − ½ρC_DA·u²``
-  (:func:`formulations.transmission.grade_from_force`).
-
-Every function takes a :class:`DualMotorPowertrain` (any number of designs) or a
-:class:`SingleMotorPowertrain` (one design) and returns arrays with a leading design axis.
+Every function takes a :class:`~formulations.planetary.DualMotorPowertrain` (any number of designs) or a
+:class:`~formulations.planetary.SingleMotorPowertrain` (one design) and returns arrays with a leading
+design axis.
 """
 
 from __future__ import annotations
@@ -68,7 +45,23 @@ SINGLE_MODE_NAME = "single"
 
 
 def n_designs(powertrain: Powertrain) -> int:
-    """Number of designs of a powertrain (1 for the single-motor baseline)."""
+    """Count the designs of a powertrain.
+
+    Parameters
+    ----------
+    powertrain : DualMotorPowertrain or SingleMotorPowertrain
+        The powertrain.
+
+    Returns
+    -------
+    int
+        ``powertrain.n_designs`` for the dual-motor car, 1 for the single-motor baseline.
+
+    Raises
+    ------
+    InputError
+        If ``powertrain`` is neither.
+    """
     if isinstance(powertrain, DualMotorPowertrain):
         return powertrain.n_designs
     if isinstance(powertrain, SingleMotorPowertrain):
@@ -102,16 +95,43 @@ def carrier_capacity_nm(
     vehicle: Vehicle, powertrain: Powertrain, speed_ms, coupling_points: int = DEFAULT_COUPLING_POINTS,
     prune: bool = False,
 ) -> np.ndarray:
-    """Largest motor-side torque of each mode at each vehicle speed, N·m.
+    """Largest motor-side (carrier) torque of each mode at each vehicle speed.
 
-    Dual: shape (3, n_designs, n_speeds) in the order MG1, MG2, speed coupling (carrier torque;
-    eqs. (1)–(4) and :func:`coupling_torque_capacity_nm`); 0 where a mode exceeds a motor's maximum
-    speed. Single: shape (1, 1, n_speeds), the motor's envelope at the final-drive input.
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle (wheel radius, m).
+    powertrain : DualMotorPowertrain or SingleMotorPowertrain
+        The powertrain.
+    speed_ms : array_like
+        Vehicle speed, m/s, ≥ 0: a scalar, shape (n_speeds,) shared by every design, or
+        (n_designs, n_speeds).
+    coupling_points : int
+        ω_MG1 grid points of the speed-coupling capacity (≥ 2).
+    prune : bool
+        Compute the coupling capacity only where it could beat both single modes (see Notes).
 
-    With ``prune`` the coupling capacity is only computed where it could beat both single modes:
-    by eq. (6) it never exceeds ``min((1+k)·T_MG1,peak, i1·(1+k)/k·T_MG2,peak)``, so where a single
-    mode already reaches that bound the coupling entry is left at 0 (the maximum over the modes is
-    unchanged).
+    Returns
+    -------
+    ndarray
+        Carrier (final-drive input) torque, N·m. Dual: shape (3, n_designs, n_speeds) in the order MG1, MG2,
+        speed coupling (eqs. (1)–(6), :func:`formulations.planetary.mode_capacities_nm`); 0 where a mode
+        exceeds a motor's maximum speed. Single: shape (1, 1, n_speeds), the motor's envelope.
+
+    Raises
+    ------
+    InputError
+        If ``coupling_points < 2`` or the speeds are negative, not finite or of the wrong shape.
+
+    Notes
+    -----
+    The speed-coupling capacity is the largest carrier torque of eq. (6) at the carrier speed with both
+    motors within their envelopes and maximum speeds for some split of eq. (5), found on a grid over
+    ω_MG1 (:func:`formulations.planetary.coupling_torque_capacity_nm`): a feasible point, so a lower bound.
+
+    With ``prune``, by eq. (6) the coupling capacity never exceeds
+    ``min((1+k)·T_MG1,peak, i1·(1+k)/k·T_MG2,peak)``, so where a single mode already reaches that bound the
+    coupling entry is left at 0 (the maximum over the modes is unchanged).
     """
     if coupling_points < 2:
         raise InputError("performance: coupling_points must be ≥ 2")
@@ -136,11 +156,35 @@ def max_tractive_force_n(
     vehicle: Vehicle, powertrain: Powertrain, speed_ms, coupling_points: int = DEFAULT_COUPLING_POINTS,
     return_mode: bool = False,
 ):
-    """Full-load tractive force at the wheels, N, shape (n_designs, n_speeds): the best mode's
-    capacity through i0·η_t, capped by the adhesion ``F_Z·φ`` of (20).
+    """Full-load tractive force at the wheels: the envelope of the best mode, capped by adhesion.
 
-    With ``return_mode`` also the best mode's index (into :data:`MODE_NAMES` for the dual
-    powertrain; 0 for the single motor)."""
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain or SingleMotorPowertrain
+        The powertrain.
+    speed_ms : array_like
+        Vehicle speed, m/s: scalar, (n_speeds,) or (n_designs, n_speeds).
+    coupling_points : int
+        ω_MG1 grid points of the speed-coupling capacity.
+    return_mode : bool
+        Also return the index of the best mode.
+
+    Returns
+    -------
+    force : ndarray
+        Tractive force, N, shape (n_designs, n_speeds).
+    mode : ndarray of int
+        Only with ``return_mode``: the best mode's index, same shape (into
+        :data:`~formulations.planetary.MODE_NAMES` for the dual powertrain; 0 for the single motor).
+
+    Notes
+    -----
+    The best mode's carrier torque (:func:`carrier_capacity_nm`) is passed to the wheels through i0 and η_t
+    (:func:`formulations.planetary.wheel_torque_nm`) and capped by the adhesion of the driven axle,
+    ``F_Z·φ`` of eq. (20) (:func:`formulations.transmission.adhesion_force_n`, the level-road axle load).
+    """
     cap = carrier_capacity_nm(vehicle, powertrain, speed_ms, coupling_points, prune=True)
     best = np.argmax(cap, axis=0)
     carrier = np.take_along_axis(cap, best[None], axis=0)[0]
@@ -150,13 +194,39 @@ def max_tractive_force_n(
 
 
 def mode_name(powertrain: Powertrain, mode_index) -> str:
-    """Readable name of a full-load mode index."""
+    """Name a full-load mode index.
+
+    Parameters
+    ----------
+    powertrain : DualMotorPowertrain or SingleMotorPowertrain
+        The powertrain the index belongs to.
+    mode_index : int
+        Index returned by :func:`max_tractive_force_n` with ``return_mode``.
+
+    Returns
+    -------
+    str
+        ``"mg1"``, ``"mg2"`` or ``"dual"``; ``"single"`` for the single-motor baseline.
+    """
     return SINGLE_MODE_NAME if isinstance(powertrain, SingleMotorPowertrain) else MODE_NAMES[int(mode_index)]
 
 
 def kinematic_max_speed_ms(vehicle: Vehicle, powertrain: Powertrain) -> np.ndarray:
-    """Highest speed the powertrain can turn at, m/s (n_designs,): speed coupling with both
-    motors at their maximum speeds (eq. (5), the right side of 21), or the single motor's."""
+    """Highest vehicle speed the powertrain can turn at (kinematic limit).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain or SingleMotorPowertrain
+        The powertrain.
+
+    Returns
+    -------
+    ndarray
+        Speed, m/s, shape (n_designs,): speed coupling with both motors at their maximum speeds (eq. (5), the
+        right side of eq. (21)), or the single motor at its maximum speed (eq. (13)).
+    """
     if isinstance(powertrain, SingleMotorPowertrain):
         return np.array([kmh_to_ms(single_max_speed_kmh(vehicle, powertrain.motor.spec, powertrain.i0))])
     kmh = coupled_max_speed_kmh(powertrain.k, powertrain.i1, powertrain.i0, vehicle,
@@ -165,7 +235,18 @@ def kinematic_max_speed_ms(vehicle: Vehicle, powertrain: Powertrain) -> np.ndarr
 
 
 def equivalent_mass_kg(vehicle: Vehicle) -> float:
-    """δ·m, kg: the factor of the acceleration in eq. (18), rotating masses included."""
+    """Equivalent mass δ·m: the factor of the acceleration in eq. (18), rotating masses included.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle (mass, kg; rotating-mass factor δ).
+
+    Returns
+    -------
+    float
+        δ·m, kg.
+    """
     return vehicle.rotating_mass_factor * vehicle.mass_kg
 
 
@@ -178,11 +259,46 @@ def acceleration_times_s(
     table_step_ms: float = DEFAULT_TABLE_STEP_MS,
     coupling_points: int = DEFAULT_COUPLING_POINTS,
 ) -> np.ndarray:
-    """Times from standstill to each target speed at full load on the level, s (n_designs, n_targets);
-    +inf where a design does not reach a target within ``t_max_s``.
+    """Times from standstill to each target speed at full load on the level.
 
-    Default targets: Table 1's (``vehicle.accel_targets``: 50 and 100 km/h). RK4 in time on the
-    tabulated envelope (see the module docstring)."""
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain or SingleMotorPowertrain
+        The powertrain.
+    target_speeds_kmh : array_like, optional
+        Target speeds, km/h, > 0, shape (n_targets,); default Table 1's (``vehicle.accel_targets``: 50 and
+        100 km/h).
+    dt_s : float
+        RK4 time step, s.
+    t_max_s : float
+        A run gives up after this time, s.
+    table_step_ms : float
+        Speed step of the tabulated envelope, m/s.
+    coupling_points : int
+        ω_MG1 grid points of the speed-coupling capacity.
+
+    Returns
+    -------
+    ndarray
+        Time, s, shape (n_designs, n_targets); +inf where a design does not reach a target within ``t_max_s``.
+
+    Raises
+    ------
+    InputError
+        If a target speed or a step is not positive.
+
+    Notes
+    -----
+    ``dv/dt = (F_full(v) − F_road(v))/(δ·m)`` with the full-load envelope of :func:`max_tractive_force_n`
+    and the road load of eq. (18) on the level (:func:`formulations.vehicle.road_load_force_n`). Integrated by
+    a fixed-step classical Runge-Kutta scheme (RK4) vectorised over designs: one step advances every
+    design, which a per-design ``solve_ivp`` with a terminal event would not. The envelope is tabulated on
+    a uniform speed grid once per design and interpolated linearly inside the RK4 stages; the time a
+    target speed is crossed is interpolated linearly inside its step. tests/test_performance.py checks the
+    result against ``∫ δ·m dv/(F − F_road)`` by ``scipy.integrate.quad`` on the exact envelope.
+    """
     if target_speeds_kmh is None:
         target_speeds_kmh = [speed for speed, _ in vehicle.accel_targets]
     targets = kmh_to_ms(np.atleast_1d(np.asarray(target_speeds_kmh, dtype=float)))
@@ -231,8 +347,33 @@ def top_speed_kmh(
     vehicle: Vehicle, powertrain: Powertrain, coupling_points: int = DEFAULT_COUPLING_POINTS,
     n_grid: int = 800, iterations: int = 50,
 ) -> np.ndarray:
-    """Top speed on the level at full load, km/h (n_designs,): the lowest speed where the envelope
-    falls below the road load, at most the kinematic limit (module docstring)."""
+    """Top speed on the level at full load.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain or SingleMotorPowertrain
+        The powertrain.
+    coupling_points : int
+        ω_MG1 grid points of the speed-coupling capacity.
+    n_grid : int
+        Points of the speed grid up to the kinematic limit (≥ 2).
+    iterations : int
+        Bisection steps of the refinement (≥ 1).
+
+    Returns
+    -------
+    ndarray
+        Speed, km/h, shape (n_designs,).
+
+    Notes
+    -----
+    The lowest speed at which the full-load envelope falls below the level-road load, i.e. the speed the car
+    settles at when accelerating from rest at full load; it never exceeds the kinematic limit
+    (:func:`kinematic_max_speed_ms`, eqs. (5) and (21) for the planetary car). Found on a speed grid and
+    refined by bisection on the exact envelope.
+    """
     if n_grid < 2 or iterations < 1:
         raise InputError("top speed: n_grid must be ≥ 2 and iterations ≥ 1")
     v_kin = kinematic_max_speed_ms(vehicle, powertrain)
@@ -258,9 +399,39 @@ def gradeability_pct(
     vehicle: Vehicle, powertrain: Powertrain, speed_kmh: float | None = None,
     coupling_points: int = DEFAULT_COUPLING_POINTS, return_mode: bool = False,
 ):
-    """Steepest grade held at ``speed_kmh`` (default Table 1's ``grade_speed_kmh``, 20 km/h), %
-    (n_designs,): ``grade_from_force(F_full(u) − F_aero(u))``. With ``return_mode`` also the
-    index of the mode that gives it."""
+    """Steepest grade the full-load envelope can hold at a constant speed.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain or SingleMotorPowertrain
+        The powertrain.
+    speed_kmh : float, optional
+        Climbing speed, km/h, > 0; default Table 1's ``vehicle.grade_speed_kmh`` (20 km/h).
+    coupling_points : int
+        ω_MG1 grid points of the speed-coupling capacity.
+    return_mode : bool
+        Also return the index of the mode that gives the grade.
+
+    Returns
+    -------
+    grade : ndarray
+        Grade, %, shape (n_designs,).
+    mode : ndarray of int
+        Only with ``return_mode``: the mode index, shape (n_designs,) (see :func:`mode_name`).
+
+    Raises
+    ------
+    InputError
+        If ``speed_kmh`` is not positive.
+
+    Notes
+    -----
+    The force balance of eq. (9) at the climbing speed u, aero included:
+    ``m·g·(f·cos α + sin α) = F_full(u) − ½ρC_DA·u²``, solved for α by
+    :func:`formulations.transmission.grade_from_force`.
+    """
     speed = vehicle.grade_speed_kmh if speed_kmh is None else speed_kmh
     if not (np.isfinite(speed) and speed > 0):
         raise InputError(f"gradeability: speed_kmh must be positive, got {speed_kmh!r}")
@@ -273,7 +444,25 @@ def gradeability_pct(
 
 @dataclass(frozen=True)
 class PerformanceResult:
-    """Full-load performance of each design; arrays (n_designs,) unless noted."""
+    """Full-load performance of each design; arrays (n_designs,) unless noted.
+
+    Attributes
+    ----------
+    target_speeds_kmh : ndarray
+        Acceleration targets, km/h, shape (n_targets,).
+    accel_s : ndarray
+        Time from standstill to each target, s, shape (n_designs, n_targets); +inf where not reached.
+    top_speed_kmh : ndarray
+        Top speed on the level, km/h.
+    kinematic_max_speed_kmh : ndarray
+        Speed with the motors at their maximum speeds, km/h.
+    grade_speed_kmh : float
+        Speed of the gradeability figure, km/h.
+    grade_pct : ndarray
+        Steepest grade held at ``grade_speed_kmh``, %.
+    grade_mode : tuple of str
+        The mode that gives the grade, per design.
+    """
 
     target_speeds_kmh: np.ndarray  # (n_targets,)
     accel_s: np.ndarray  # (n_designs, n_targets), +inf where not reached
@@ -284,7 +473,19 @@ class PerformanceResult:
     grade_mode: tuple[str, ...]  # the mode that gives the grade
 
     def row(self, design: int = 0) -> dict:
-        """One design's figures with the results.json keys (DESIGN §7) and a few extras."""
+        """One design's figures with the results.json keys (DESIGN §7) and a few extras.
+
+        Parameters
+        ----------
+        design : int
+            Index of the design.
+
+        Returns
+        -------
+        dict
+            ``accel_0_<v>_s`` per target (s), ``top_speed_kmh``, ``grade_at_<v>kmh_pct`` (%),
+            ``kinematic_max_speed_kmh`` and ``grade_mode``.
+        """
         out = {f"accel_0_{_label(u)}_s": float(self.accel_s[design, j]) for j, u in enumerate(self.target_speeds_kmh)}
         out["top_speed_kmh"] = float(self.top_speed_kmh[design])
         out[f"grade_at_{_label(self.grade_speed_kmh)}kmh_pct"] = float(self.grade_pct[design])
@@ -306,7 +507,28 @@ def full_load_performance(
     dt_s: float = DEFAULT_DT_S,
     coupling_points: int = DEFAULT_COUPLING_POINTS,
 ) -> PerformanceResult:
-    """Acceleration times, top speed and gradeability of every design of ``powertrain``."""
+    """Compute the acceleration times, top speed and gradeability of every design.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain or SingleMotorPowertrain
+        The powertrain.
+    target_speeds_kmh : array_like, optional
+        Acceleration targets, km/h; default ``vehicle.accel_targets`` (50 and 100 km/h).
+    grade_speed_kmh : float, optional
+        Speed of the gradeability figure, km/h; default ``vehicle.grade_speed_kmh`` (20 km/h).
+    dt_s : float
+        RK4 time step of the acceleration runs, s.
+    coupling_points : int
+        ω_MG1 grid points of the speed-coupling capacity.
+
+    Returns
+    -------
+    PerformanceResult
+        The figures, arrays with a leading design axis.
+    """
     if target_speeds_kmh is None:
         target_speeds_kmh = [speed for speed, _ in vehicle.accel_targets]
     targets = np.atleast_1d(np.asarray(target_speeds_kmh, dtype=float))

@@ -1,18 +1,11 @@
-"""Section 3.3.2: particle swarm optimisation of the transmission (k, i1, i0).
+"""Section 3.3.2: particle swarm optimisation of the transmission (k, i1, i0), eqs. (16)–(21).
 
 pymoo's PSO (``pymoo.algorithms.soo.nonconvex.pso.PSO``) on a vectorised pymoo ``Problem``: the whole
 swarm goes to :meth:`solvers.objective.DesignObjective.evaluate` in one call per iteration (one
-``simulate_dual`` call per cycle). Constraints (19)-(21) and the trace-miss constraint are pymoo
+``simulate_dual`` call per cycle). Constraints eqs. (19)–(21) and the trace-miss constraint are pymoo
 inequality constraints ``G ≤ 0``; pymoo ranks feasible before infeasible (by constraint violation),
-and :func:`run_pso` refuses to return an infeasible design.
-
-Settings: the paper's population 50 and 100 iterations (pymoo generations; the first is the initial
-LHS sample, so 50 × 100 = 5000 evaluations); the rest are pymoo 0.6's defaults, which the paper does
-not contradict (it gives no other setting): inertia w = 0.9 and c1 = c2 = 2.0 as start values with
-pymoo's fuzzy adaptation of w, c1, c2 (``adaptive=True``), random initial velocities, maximum velocity
-20 % of the box per variable, Latin-hypercube initial swarm, polynomial-mutation perturbation of the
-global best each iteration. Out-of-box positions are re-drawn by pymoo (up to 20 times, then random
-re-initialisation), so every evaluated design lies in the box of :func:`solvers.objective.search_box`.
+and :func:`run_pso` refuses to return an infeasible design. Settings: the paper's population 50 and
+100 iterations, pymoo 0.6's defaults otherwise (:data:`PSO_DEFAULTS`; see :func:`run_pso`).
 
 Deterministic: the same seed gives the same swarm, bit for bit (pymoo draws every random number from
 one ``numpy.random.Generator`` seeded by ``seed``, and the objective is deterministic).
@@ -74,7 +67,32 @@ class _History(ProgressCallback):
 
 @dataclass
 class PsoResult:
-    """The PSO's best feasible design and how it got there."""
+    """The PSO's best feasible design and how it got there.
+
+    Attributes
+    ----------
+    design : PlanetaryDesign
+        The best feasible design.
+    energy_kwh : float
+        Its objective (eq. (17), summed over the cycles), kWh, from a re-evaluation.
+    per_cycle_kwh : dict of str to float
+        Cycle name -> energy, kWh.
+    history : pandas.DataFrame
+        One row per iteration: ``iteration``, ``n_evals``, ``n_feasible_pbest``, ``best_energy_kwh``,
+        ``best_k``, ``best_i1``, ``best_i0``, ``swarm_spread``.
+    n_evals : int
+        Number of objective evaluations.
+    seed : int
+        The seed of the run.
+    settings : dict
+        Population, generations, PSO options, sampling, objective measure and cycles.
+    box : dict
+        The search box (:meth:`formulations.transmission.SearchBox.as_dict`).
+    exec_time_s : float
+        Wall time of the run, s.
+    constraints : dict of str to float
+        The design's ``g ≤ 0`` values by name (:data:`solvers.objective.CONSTRAINT_NAMES`).
+    """
 
     design: PlanetaryDesign
     energy_kwh: float
@@ -92,6 +110,14 @@ class PsoResult:
         return np.array([self.design.k, self.design.i1, self.design.i0])
 
     def as_dict(self) -> dict:
+        """JSON-ready summary of the result (no wall time: results.json is byte-identical per seed).
+
+        Returns
+        -------
+        dict
+            ``k``, ``i1``, ``i0``, ``energy_kwh``, ``per_cycle_kwh``, ``n_evals``, ``seed``,
+            ``settings``, ``box``, ``constraints``.
+        """
         return {"k": self.design.k, "i1": self.design.i1, "i0": self.design.i0, "energy_kwh": self.energy_kwh,
                 "per_cycle_kwh": self.per_cycle_kwh, "n_evals": self.n_evals, "seed": self.seed,
                 "settings": self.settings, "box": self.box, "constraints": self.constraints}
@@ -107,10 +133,48 @@ def run_pso(
     box: SearchBox | None = None,
     **pso_options,
 ) -> PsoResult:
-    """Minimise eq. (17) over (k, i1, i0) with pymoo's PSO; returns the best feasible design.
+    """Minimise eq. (17) over X = (k, i1, i0) of eq. (16) with pymoo's PSO, subject to eqs. (19)–(21).
 
-    ``pso_options`` override :data:`PSO_DEFAULTS` (w, c1, c2, adaptive, ...). Raises
-    :class:`PsoFailure` if no feasible design was found.
+    Parameters
+    ----------
+    objective : DesignObjective, optional
+        The batch objective and constraints (default: :class:`~solvers.objective.DesignObjective`
+        with its defaults).
+    pop_size : int
+        Swarm size, ≥ 2 (default: the paper's 50).
+    n_gen : int
+        Number of iterations (pymoo generations), ≥ 1 (default: the paper's 100).
+    seed : int
+        pymoo's seed.
+    progress : bool
+        Show a tqdm bar over the iterations.
+    box : SearchBox, optional
+        Bounds of (k, i1, i0) (default :func:`formulations.transmission.search_box` for the
+        objective's vehicle and motors).
+    **pso_options
+        Overrides of :data:`PSO_DEFAULTS` (``w``, ``c1``, ``c2``, ``adaptive``, ...).
+
+    Returns
+    -------
+    PsoResult
+        The best feasible design, re-evaluated, and the run's history.
+
+    Raises
+    ------
+    InputError
+        For ``pop_size < 2``, ``n_gen < 1`` or an unknown option.
+    PsoFailure
+        If no feasible design was found, or the best one fails re-evaluation.
+
+    Notes
+    -----
+    Settings: the paper's population 50 and 100 iterations (pymoo generations; the first is the
+    initial LHS sample, so 50 × 100 = 5000 evaluations); the rest are pymoo 0.6's defaults, which the
+    paper does not contradict (it gives no other setting): inertia w = 0.9 and c1 = c2 = 2.0 as start
+    values with pymoo's fuzzy adaptation of w, c1, c2 (``adaptive=True``), random initial velocities,
+    maximum velocity 20 % of the box per variable, Latin-hypercube initial swarm, polynomial-mutation
+    perturbation of the global best each iteration. Out-of-box positions are re-drawn by pymoo (up to
+    20 times, then random re-initialisation), so every evaluated design lies in the box.
     """
     if pop_size < 2 or n_gen < 1:
         raise InputError(f"PSO: need pop_size ≥ 2 and n_gen ≥ 1, got {pop_size}, {n_gen}")

@@ -53,10 +53,28 @@ class ProgressCallback(Callback):
         self.bar = tqdm(total=n_gen, desc=desc, unit=unit, leave=False) if progress else None
 
     def record(self, algorithm) -> dict | None:
-        """Bookkeeping of one generation; returns bar postfix values (or None)."""
+        """Bookkeeping of one generation (nothing here; subclasses override it).
+
+        Parameters
+        ----------
+        algorithm : pymoo.core.algorithm.Algorithm
+            The running algorithm, after the generation.
+
+        Returns
+        -------
+        dict or None
+            Values to show as the bar's postfix, or None.
+        """
         return None
 
     def notify(self, algorithm):
+        """pymoo's per-generation hook: :meth:`record`, then advance the bar.
+
+        Parameters
+        ----------
+        algorithm : pymoo.core.algorithm.Algorithm
+            The running algorithm, after the generation.
+        """
         postfix = self.record(algorithm)
         if self.bar is not None:
             self.bar.update(1)

@@ -19,7 +19,6 @@ from formulations.motor import (
     MG1_SPEC,
     MG2_SPEC,
     ParametricMotor,
-    make_motor,
 )
 from formulations.planetary import (
     MODE_DUAL,
@@ -37,6 +36,7 @@ from formulations.programs.split_problem import build_split_problem
 from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import is_feasible, max_mg1_ratio, mg1_ratio, mg2_ratio, min_mg1_ratio, search_box
 from formulations.vehicle import Vehicle
+from iotools.components import make_motor
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual
 from solvers.split import solve_split_grid
@@ -44,6 +44,28 @@ from solvers.split import solve_split_grid
 
 def reference_steps(cycles: Sequence[DriveCycle], vehicle: Vehicle, powertrain: DualMotorPowertrain,
                      strategy: RuleBasedStrategy) -> RatioSteps:
+    """The fixed mode schedule of the ratio NLP: the active steps of a rule-based run at the reference.
+
+    A step is active when it drives (positive carrier torque) and the reference delivers it, or when
+    it brakes and the reference's motors returned energy (a regenerating step, where β is free).
+    Driving steps where the reference misses the trace are dropped and counted.
+
+    Parameters
+    ----------
+    cycles : sequence of DriveCycle
+        The cycles of the objective.
+    vehicle : Vehicle
+        The car.
+    powertrain : DualMotorPowertrain
+        The motor models at the reference design (one design).
+    strategy : RuleBasedStrategy
+        The strategy whose modes make the schedule.
+
+    Returns
+    -------
+    RatioSteps
+        The active steps of all cycles, concatenated, with their modes.
+    """
     parts, dropped, ref_miss = [], {}, {}
     eta = vehicle.transmission_efficiency
     for c_idx, cycle in enumerate(cycles):
@@ -64,7 +86,7 @@ def reference_steps(cycles: Sequence[DriveCycle], vehicle: Vehicle, powertrain: 
 
 
 def _design_bounds(vehicle: Vehicle, mg1, mg2) -> tuple[np.ndarray, np.ndarray]:
-    """Variable bounds of (k, i1, i0): the PSO's search box (bounds only; the constraints are (19)-(21))."""
+    """Variable bounds of (k, i1, i0): the PSO's search box (bounds only; the constraints are eqs. (19)–(21))."""
     box = search_box(vehicle, mg1.spec, mg2.spec)
     return np.asarray(box.lower, dtype=float), np.asarray(box.upper, dtype=float)
 
@@ -108,7 +130,7 @@ def ratio_program(
     cycle_list = [c if isinstance(c, DriveCycle) else load_cycle(c) for c in cycles]
     if not cycle_list:
         raise InputError("ratio NLP: give at least one cycle")
-    if not (mg1.convex and mg2.convex and hasattr(mg1, "speed_polynomial") and hasattr(mg2, "speed_polynomial")):
+    if not (mg1.convex and mg2.convex):
         raise InputError("ratio NLP: needs the smooth parametric loss model (param-*) for both motors")
     ref_pt = DualMotorPowertrain(mg1, mg2, reference.k, reference.i1, reference.i0)
     steps = reference_steps(cycle_list, vehicle, ref_pt, strategy)
@@ -152,7 +174,33 @@ def initial_guess(program: RatioProgram, design) -> np.ndarray:
 
 @dataclass
 class StartResult:
-    """One IPOPT run: its start, status and answer (the answer is kept whatever the status)."""
+    """One IPOPT run: its start, status and answer (the answer is kept whatever the status).
+
+    Attributes
+    ----------
+    start : tuple of float
+        The starting design (k, i1, i0).
+    status : str
+        IPOPT's return status.
+    success : bool
+        Whether IPOPT reports success.
+    design : tuple of float
+        The answer (k, i1, i0).
+    nlp_kwh : float
+        The NLP objective at the answer, kWh.
+    feasible : bool
+        :func:`formulations.transmission.is_feasible` of the answer.
+    simulated_kwh : float
+        Rule-based re-simulation, DC-bus energy summed over the cycles, kWh.
+    trace_miss_steps : int
+        Steps of the re-simulation that miss the trace.
+    new_misses : int
+        Of those, steps the reference delivered (must be 0 for the start to count).
+    iterations : int or None
+        IPOPT iterations.
+    wall_s : float
+        Wall time of the solve, s.
+    """
 
     start: tuple[float, float, float]
     status: str
@@ -175,7 +223,27 @@ class StartResult:
 
 @dataclass
 class DesignEnergy:
-    """A design's NLP objective (inner problem at the fixed design) and its simulated energies."""
+    """A design's NLP objective (inner problem at the fixed design) and its simulated energies.
+
+    Attributes
+    ----------
+    design : PlanetaryDesign
+        The design.
+    nlp_kwh : float
+        The NLP objective at the design, kWh.
+    nlp_status : str
+        IPOPT's status of that inner solve.
+    simulated_kwh : float
+        Rule-based re-simulation: DC-bus (terminal) energy summed over the cycles, kWh.
+    simulated_soc_kwh : float
+        ΔSOC × nominal pack energy, summed over the cycles, kWh.
+    per_cycle_kwh : dict
+        Cycle name -> DC-bus energy, kWh.
+    trace_miss_steps : int
+        Steps that miss the trace, summed over the cycles.
+    missed_wheel_kwh : float
+        Wheel energy asked for but not delivered, summed over the cycles, kWh.
+    """
 
     design: PlanetaryDesign
     nlp_kwh: float
@@ -190,7 +258,23 @@ class DesignEnergy:
 @dataclass
 class RatioResult:
     """The multi-start NLP: the best design (None if no start converged to a feasible point), its
-    energies, every start, and the same figures for the paper's primary and optimised designs."""
+    energies, every start, and the same figures for the paper's primary and optimised designs.
+
+    Attributes
+    ----------
+    best : DesignEnergy or None
+        The best qualifying start's design and energies.
+    starts : list of StartResult
+        Every start, in order (the reference first when included).
+    comparisons : dict
+        ``primary``, ``paper_optimized`` and ``reference`` -> :class:`DesignEnergy`.
+    cycles : list of str
+        Names of the cycles.
+    reference : PlanetaryDesign
+        The design of the fixed mode schedule.
+    program_text : str
+        The printed NLP.
+    """
 
     best: DesignEnergy | None
     starts: list[StartResult]
@@ -232,7 +316,22 @@ def _solve_once(program: RatioProgram, x0: np.ndarray, lbx=None, ubx=None) -> tu
 
 
 def nlp_energy_at(program: RatioProgram, design: PlanetaryDesign) -> tuple[float, str]:
-    """The NLP objective at a fixed design (its inner variables optimised), kWh, and IPOPT's status."""
+    """The NLP objective at a fixed design, its inner variables (split, β) optimised.
+
+    Parameters
+    ----------
+    program : RatioProgram
+        The built NLP.
+    design : PlanetaryDesign
+        The design, held fixed by equal lower and upper bounds.
+
+    Returns
+    -------
+    energy_kwh : float
+        The objective, kWh (DC bus, summed over the cycles).
+    status : str
+        IPOPT's return status.
+    """
     d = np.array([design.k, design.i1, design.i0])
     lbx, ubx = program.lbx.copy(), program.ubx.copy()
     lbx[program.layout["design"]] = ubx[program.layout["design"]] = d
@@ -246,7 +345,23 @@ def _objective(program: RatioProgram, x: np.ndarray) -> float:
 
 @dataclass(frozen=True)
 class Simulated:
-    """Rule-based re-simulation of n designs on the program's cycles (kWh, arrays (n,))."""
+    """Rule-based re-simulation of n designs on the program's cycles (kWh, arrays (n,)).
+
+    Attributes
+    ----------
+    dc_kwh : ndarray
+        DC-bus (terminal) energy summed over the cycles, kWh.
+    soc_kwh : ndarray
+        ΔSOC × nominal pack energy summed over the cycles, kWh.
+    per_cycle_kwh : dict
+        Cycle name -> (n,) DC-bus energy, kWh.
+    miss_steps : ndarray of int
+        Trace-miss steps summed over the cycles.
+    new_misses : ndarray of int
+        Of those, steps the reference design delivered.
+    missed_wheel_kwh : ndarray
+        Wheel energy not delivered, kWh.
+    """
 
     dc_kwh: np.ndarray  # DC-bus (terminal) energy, summed over the cycles
     soc_kwh: np.ndarray  # ΔSOC × nominal pack energy, summed over the cycles
@@ -257,9 +372,23 @@ class Simulated:
 
 
 def simulate_designs(program: RatioProgram, designs: Sequence[Sequence[float]]) -> Simulated:
-    """Rule-based re-simulation of ``designs`` (n, 3) on the program's cycles (battery included).
+    """Rule-based re-simulation of ``designs`` on the program's cycles (battery included).
+
     A design that misses the trace where the reference did not is not cheaper, it is infeasible:
-    ``new_misses`` counts those steps."""
+    ``new_misses`` counts those steps.
+
+    Parameters
+    ----------
+    program : RatioProgram
+        The built NLP (its cycles, vehicle, motors, strategy and reference misses).
+    designs : sequence of sequence of float
+        Designs (k, i1, i0), shape (n, 3).
+
+    Returns
+    -------
+    Simulated
+        Energies and trace misses of every design, arrays (n,).
+    """
     mg1, mg2 = program.powertrain_motors
     arr = np.asarray(designs, dtype=float).reshape(-1, 3)
     powertrain = DualMotorPowertrain(mg1, mg2, arr[:, 0], arr[:, 1], arr[:, 2])
@@ -281,9 +410,28 @@ def simulate_designs(program: RatioProgram, designs: Sequence[Sequence[float]]) 
 
 
 def starting_designs(vehicle: Vehicle, mg1, mg2, n: int, seed: int) -> np.ndarray:
-    """``n`` Latin-hypercube starts (seeded): k and i1 over the box, i0 from the MG1-mode ratio
-    ``i0·(1+k)`` drawn inside the (19)-(20) interval (then clipped to the box), so (19)-(20) hold at
-    the starts; (21) may not, IPOPT has to restore it."""
+    """``n`` Latin-hypercube starts (seeded) of the ratio NLP.
+
+    k and i1 over the box, i0 from the MG1-mode ratio ``i0·(1+k)`` drawn inside the eqs. (19)–(20)
+    interval (then clipped to the box), so eqs. (19)–(20) hold at the starts; eq. (21) may not,
+    IPOPT has to restore it.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The car.
+    mg1, mg2 : MotorModel
+        The motor models (their ratings set the box and the interval).
+    n : int
+        Number of starts.
+    seed : int
+        Seed of ``scipy.stats.qmc.LatinHypercube``.
+
+    Returns
+    -------
+    ndarray
+        Starting designs (k, i1, i0), shape (n, 3).
+    """
     lo, hi = _design_bounds(vehicle, mg1, mg2)
     u = qmc.LatinHypercube(d=3, seed=seed).random(n)
     k = lo[0] + u[:, 0] * (hi[0] - lo[0])
@@ -295,7 +443,40 @@ def starting_designs(vehicle: Vehicle, mg1, mg2, n: int, seed: int) -> np.ndarra
 
 def solve_ratio_program(program: RatioProgram, n_starts: int = 6, seed: int = 0,
                         include_reference: bool = True) -> RatioResult:
-    """Multi-start IPOPT on a built program; every start reported, designs re-simulated."""
+    """Multi-start IPOPT on a built program; every start reported, designs re-simulated.
+
+    Parameters
+    ----------
+    program : RatioProgram
+        The built NLP.
+    n_starts : int
+        Number of Latin-hypercube starts (:func:`starting_designs`).
+    seed : int
+        Seed of the starts.
+    include_reference : bool
+        Also start from the reference design (first).
+
+    Returns
+    -------
+    RatioResult
+        The best design (None if no start qualifies), every start, and the primary, paper-optimised
+        and reference designs for comparison.
+
+    Raises
+    ------
+    InputError
+        When there is no start at all.
+
+    Notes
+    -----
+    The NLP's objective is a model of the simulated energy, not the same number (see
+    :func:`formulations.programs.ratios.build_ratio_program`), so every answer is re-simulated with
+    :func:`solvers.simulate.simulate_dual` and the rule-based strategy, and both figures are
+    reported. Starts are deterministic: the reference design plus a seeded Latin hypercube. Failed
+    or infeasible starts are kept in the result, not hidden; the best design is the lowest NLP
+    objective among the starts that converged to a feasible design whose re-simulation keeps every
+    step the reference delivered.
+    """
     mg1, mg2 = program.powertrain_motors
     starts = starting_designs(program.vehicle, mg1, mg2, n_starts, seed) if n_starts > 0 else np.zeros((0, 3))
     if include_reference:
@@ -335,5 +516,23 @@ def _design_energy(program: RatioProgram, design: PlanetaryDesign, nlp: tuple | 
 
 def optimise_ratios(cycles: Sequence[str | DriveCycle] = DEFAULT_CYCLES, n_starts: int = 6, seed: int = 0,
                     **build_options) -> RatioResult:
-    """Build and solve the transmission-design NLP (see :func:`ratio_program`)."""
+    """Build and solve the transmission-design NLP (see :func:`ratio_program`).
+
+    Parameters
+    ----------
+    cycles : sequence of str or DriveCycle
+        Cycle names or cycles (default NEDC and UDDS).
+    n_starts : int
+        Number of Latin-hypercube starts besides the reference.
+    seed : int
+        Seed of the starts.
+    **build_options
+        Further arguments of :func:`ratio_program` (``vehicle``, ``mg1``, ``mg2``, ``reference``,
+        ``strategy``, ``ipopt_options``).
+
+    Returns
+    -------
+    RatioResult
+        See :func:`solve_ratio_program`.
+    """
     return solve_ratio_program(ratio_program(cycles, **build_options), n_starts=n_starts, seed=seed)

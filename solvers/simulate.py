@@ -3,7 +3,7 @@
 From the cycle's interval kinematics (DESIGN §2) the wheels ask for a torque and a speed; the
 powertrain turns them into motor operating points, the strategy picks a mode (and in speed
 coupling the split of eq. (26)), the motor loss models give electrical power, and the battery
-model integrates SOC (eqs. (24)–(25). Arrays carry a leading design axis: one call evaluates a whole
+model integrates SOC (eqs. (24)–(25)). Arrays carry a leading design axis: one call evaluates a whole
 PSO swarm, with no Python loop over designs or time steps (the battery's SOC is a vectorised
 fixed point, see :func:`formulations.battery.simulate_pack`).
 
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formulations.battery import BatteryPack, PackTrace, default_pack, simulate_pack
+from formulations.battery import BatteryPack, PackTrace, simulate_pack
 from formulations.cycle import DriveCycle
 from formulations.demand import WheelDemand, wheel_demand
 from formulations.errors import InputError
@@ -41,6 +41,7 @@ from formulations.planetary import (
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle
+from iotools.components import default_pack
 from solvers.split import build_split_problem, park_idle_sun, solve_split
 
 _CAPACITY_MARGIN = 1.0 - 1e-9  # keep a delivered torque strictly inside the sampled capacity
@@ -49,16 +50,36 @@ TRACE_MISS_RELATIVE = 1e-9
 
 
 def regen_without_gain(carrier_torque_nm, electrical_power_w):
-    """True where braking through the motors would not return energy (``T_c < 0`` and ``P_el ≥ 0``):
-    there the motors are switched off and the friction brakes take the braking (DESIGN §8)."""
+    """Tell where braking through the motors would not return energy.
+
+    There the motors are switched off and the friction brakes take the braking (DESIGN §8).
+
+    Parameters
+    ----------
+    carrier_torque_nm : array_like
+        Carrier (final-drive input) torque, N·m; negative when braking.
+    electrical_power_w : array_like
+        The motors' electrical power at that torque, W; positive = drawn from the battery.
+
+    Returns
+    -------
+    ndarray of bool
+        ``T_c < 0`` and ``P_el ≥ 0``, of the broadcast shape.
+    """
     return (np.asarray(carrier_torque_nm) < 0.0) & (np.asarray(electrical_power_w) >= 0.0)
 
 
 @dataclass(frozen=True)
 class ForcedPolicy:
-    """A given control: mode (n_designs, n_steps) and, in speed coupling, ω_MG1 (rad/s).
+    """A given control, to re-simulate an externally optimised policy (e.g. the DP's) with the same physics.
 
-    Used to re-simulate an externally optimised policy (e.g. the DP's) with the same physics."""
+    Attributes
+    ----------
+    mode : ndarray of int
+        Mode of each step (``MODE_MG1``, ``MODE_MG2``, ``MODE_DUAL``), shape (n_designs, n_steps).
+    omega_mg1_rad_s : ndarray
+        MG1 speed in speed coupling, rad/s, shape (n_designs, n_steps) (ignored in the single modes).
+    """
 
     mode: np.ndarray
     omega_mg1_rad_s: np.ndarray
@@ -66,7 +87,49 @@ class ForcedPolicy:
 
 @dataclass
 class SimulationResult:
-    """Per-step arrays (n_designs, n_steps) and the cycle-level summary of each design."""
+    """Per-step arrays (n_designs, n_steps) and the cycle-level summary of each design.
+
+    Powers are in W (motor side: electrical; wheel side: mechanical), speeds in rad/s, torques in N·m.
+
+    Attributes
+    ----------
+    cycle : DriveCycle
+        The simulated cycle.
+    powertrain : str
+        ``"dual"`` or ``"single"``.
+    dt_s : ndarray
+        Interval lengths, s, shape (n_steps,).
+    moving : ndarray of bool
+        Intervals with a mean speed > 0, shape (n_steps,).
+    mode : ndarray of int
+        ``MODE_MG1``/``MODE_MG2``/``MODE_DUAL`` (dual powertrain) or 0 (single).
+    omega_mg1_rad_s, torque_mg1_nm : ndarray
+        MG1's (the single motor's) operating point.
+    omega_mg2_rad_s, torque_mg2_nm : ndarray
+        MG2's operating point (0 for the single motor).
+    electrical_mg1_w, electrical_mg2_w : ndarray
+        Electrical power of each motor, positive = motoring.
+    motor_loss_w : ndarray
+        Both motors' losses.
+    wheel_power_demand_w : ndarray
+        Wheel power the cycle asks for (negative when braking).
+    wheel_power_delivered_w : ndarray
+        Traction delivered (≥ 0 part) and braking demand (< 0).
+    transmission_loss_w : ndarray
+        Loss between carrier and wheels (η_t), ≥ 0.
+    friction_brake_w : ndarray
+        Power dissipated by the friction brakes, ≥ 0.
+    shortfall_w : ndarray
+        Wheel power demanded but not delivered, ≥ 0.
+    battery_power_w : ndarray
+        Terminal power, positive = discharge (motors + auxiliary load).
+    pack : PackTrace or None
+        The battery simulation (SOC, losses), or None when no battery was simulated.
+    battery : BatteryPack or None
+        The pack simulated.
+    auxiliary_w : ndarray or None
+        Constant auxiliary load, W, ≥ 0, shape (n_designs, 1); None when there is none.
+    """
 
     cycle: DriveCycle
     powertrain: str  # "dual" or "single"
@@ -92,20 +155,54 @@ class SimulationResult:
 
     @property
     def n_designs(self) -> int:
+        """Number of designs (result rows)."""
         return int(self.mode.shape[0])
 
     def energy_kwh(self, power_w: np.ndarray) -> np.ndarray:
-        """∫ power dt per design, kWh."""
+        """Integrate a per-step power over the cycle.
+
+        Parameters
+        ----------
+        power_w : ndarray
+            Power per step, W, shape (..., n_steps) (e.g. one of the per-step fields).
+
+        Returns
+        -------
+        ndarray
+            ``∫ power dt`` per row, kWh, shape (...,).
+        """
         return (power_w * self.dt_s).sum(axis=-1) / J_PER_KWH
 
     def trace_miss_mask(self) -> np.ndarray:
-        """Steps that miss the trace (n_designs, n_steps): shortfall above :data:`TRACE_MISS_RELATIVE`
-        of the cycle's largest |wheel power demand| (at least 1 W)."""
+        """Find the steps that miss the trace.
+
+        Returns
+        -------
+        ndarray of bool
+            Shape (n_designs, n_steps): shortfall above :data:`TRACE_MISS_RELATIVE` times the cycle's
+            largest absolute wheel power demand (taken as at least 1 W).
+        """
         scale = max(1.0, float(np.max(np.abs(self.wheel_power_demand_w)))) if self.wheel_power_demand_w.size else 1.0
         return self.shortfall_w > TRACE_MISS_RELATIVE * scale
 
     def summary(self, design: int = 0) -> dict:
-        """Cycle summary of one design with the keys of ``studies.evaluate --json`` (DESIGN §7)."""
+        """Cycle summary of one design with the keys of ``studies.evaluate --json`` (DESIGN §7).
+
+        Parameters
+        ----------
+        design : int
+            Row of the design.
+
+        Returns
+        -------
+        dict
+            ``cycle``, ``distance_km``, ``duration_s``, the energy books in kWh (``wheel_positive_kwh``,
+            ``wheel_negative_kwh``, ``terminal_energy_kwh``, ``motor_loss_kwh``, ``transmission_loss_kwh``,
+            ``friction_brake_kwh``, ``auxiliary_kwh``) and ``trace_miss`` (steps, duration in s, largest
+            shortfall in kW); with a battery also ``energy_kwh`` (ΔSOC × nominal pack energy), ``final_soc``,
+            ``battery_loss_kwh`` and ``battery_over_limit_steps``; for the dual powertrain ``mode_share_pct``
+            (% of the moving time per mode).
+        """
         e = lambda arr: float(self.energy_kwh(arr[design]))  # noqa: E731
         positive = np.maximum(self.wheel_power_delivered_w, 0.0)
         negative = np.minimum(self.wheel_power_delivered_w, 0.0)
@@ -144,8 +241,13 @@ class SimulationResult:
         return out
 
     def energies_kwh(self) -> np.ndarray:
-        """The paper's energy figure (ΔSOC × nominal pack energy) of every design, kWh (n_designs,);
-        the terminal energy when no battery was simulated."""
+        """The paper's energy figure of every design: ΔSOC × nominal pack energy.
+
+        Returns
+        -------
+        ndarray
+            Energy, kWh, shape (n_designs,); the terminal energy when no battery was simulated.
+        """
         if self.pack is None:
             return self.energy_kwh(self.battery_power_w)
         return (self.pack.soc[:, 0] - self.pack.soc[:, -1]) * self.battery.nominal_energy_j / J_PER_KWH
@@ -162,14 +264,42 @@ def simulate_dual(
     demand: WheelDemand | None = None,
     auxiliary_power_w=None,
 ) -> SimulationResult:
-    """Simulate every design of ``powertrain`` on ``cycle`` (rule-based strategy by default).
+    """Simulate every design of a dual-motor powertrain on a cycle (rule-based strategy by default).
 
-    ``battery=True`` uses the paper's pack, ``False``/``None`` skips the battery (terminal power
-    only), or pass a :class:`BatteryPack`. ``policy`` replaces the strategy's mode and split
-    choice by a given one. ``demand`` is :func:`wheel_demand` of ``cycle`` and ``vehicle``, when the
-    caller already has it (it is not recomputed). ``auxiliary_power_w`` (W, ≥ 0; a number or one value
-    per design) is the constant auxiliary load drawn from the battery at every step; ``None`` takes
-    ``vehicle.auxiliary_power_w`` (0 unless configured).
+    Parameters
+    ----------
+    cycle : DriveCycle
+        The cycle.
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain
+        The designs (n_designs rows), simulated in one vectorised call.
+    strategy : RuleBasedStrategy, optional
+        Mode shift (with hysteresis and fallback), regeneration and the split of eq. (26); default settings
+        if omitted.
+    battery : BatteryPack or bool or None
+        ``True`` uses the paper's pack, ``False``/``None`` skips the battery (terminal power only), or pass a
+        :class:`BatteryPack`.
+    soc_init : float
+        Initial state of charge, 0–1.
+    policy : ForcedPolicy, optional
+        Replaces the strategy's mode and split choice by a given one.
+    demand : WheelDemand, optional
+        :func:`~formulations.demand.wheel_demand` of ``cycle`` and ``vehicle``, when the caller already has it
+        (it is not recomputed).
+    auxiliary_power_w : float or array_like, optional
+        Constant auxiliary load drawn from the battery at every step, W, ≥ 0: a number or one value per
+        design; ``None`` takes ``vehicle.auxiliary_power_w`` (0 unless configured).
+
+    Returns
+    -------
+    SimulationResult
+        Per-step arrays (n_designs, n_steps) and, with a battery, the SOC trace (eqs. (24)–(25)).
+
+    Raises
+    ------
+    InputError
+        If ``auxiliary_power_w`` is negative, not finite or has the wrong number of values.
     """
     strategy = strategy or RuleBasedStrategy()
     demand = demand or wheel_demand(cycle, vehicle)
@@ -254,11 +384,38 @@ def simulate_single(
     demand: WheelDemand | None = None,
     auxiliary_power_w=None,
 ) -> SimulationResult:
-    """Simulate the single-motor baseline (one design) on ``cycle``.
+    """Simulate the single-motor baseline (one design) on a cycle.
 
-    ``auxiliary_power_w`` (W, ≥ 0): the constant auxiliary load drawn from the battery at every step;
-    ``None`` takes ``vehicle.auxiliary_power_w``. An array of ``m`` values gives ``m`` result rows (the
-    same car under ``m`` auxiliary loads, one vectorised battery run).
+    Parameters
+    ----------
+    cycle : DriveCycle
+        The cycle.
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : SingleMotorPowertrain
+        The motor and its final drive.
+    regen : bool
+        Regenerative braking through the motor.
+    battery : BatteryPack or bool or None
+        ``True`` uses the paper's pack, ``False``/``None`` skips the battery, or pass a :class:`BatteryPack`.
+    soc_init : float
+        Initial state of charge, 0–1.
+    demand : WheelDemand, optional
+        The cycle's wheel demand, when the caller already has it.
+    auxiliary_power_w : float or array_like, optional
+        Constant auxiliary load drawn from the battery at every step, W, ≥ 0; ``None`` takes
+        ``vehicle.auxiliary_power_w``. An array of ``m`` values gives ``m`` result rows (the same car under
+        ``m`` auxiliary loads, one vectorised battery run).
+
+    Returns
+    -------
+    SimulationResult
+        Per-step arrays (rows, n_steps), one row (or one per auxiliary load); the motor is reported as MG1.
+
+    Raises
+    ------
+    InputError
+        If ``auxiliary_power_w`` is negative, not finite or not 1-D.
     """
     demand = demand or wheel_demand(cycle, vehicle)
     eta = vehicle.transmission_efficiency

@@ -4,10 +4,10 @@ minimising the electrical power within the speed and torque limits.
 Torques are fixed by eq. (6), so ``T1·ω1 + T2·ω2 = T_c·ω_c`` whatever the split and minimising
 electrical power is minimising ``P_loss,1(ω1) + P_loss,2(ω2(ω1))``. The batched problem (every
 speed-coupling step of every design at once) is :mod:`formulations.programs.split_problem`; this
-module holds the grid reference solver: a
-grid of ``n_points`` speeds over the feasible interval, then, for convex (parametric) motor models,
-a golden-section refinement inside the bracket around the best grid point (exact up to ``xtol``).
-The CasADi and CVXPY programs of ``formulations.programs.split`` solve the same problem.
+module holds the grid reference solver (:func:`solve_split_grid`) and the dispatcher
+(:func:`solve_split`), which hands the CasADi and CVXPY programs (built in
+:mod:`formulations.programs.split`, solved and certified in :mod:`solvers.split_programs`) the grid
+as their fallback.
 """
 
 from __future__ import annotations
@@ -30,8 +30,34 @@ def solve_split_grid(
     problem: SplitProblem, n_points: int = 61, refine: bool | None = None, xtol_rad_s: float = 1e-5,
     chunk: int = 200_000,
 ) -> SplitSolution:
-    """Grid reference: ``n_points`` speeds spanning [lo, hi] of each step; with ``refine`` (default:
-    when both motor models are convex) a golden-section search in the bracket of the best point."""
+    """Grid reference solver of eq. (26): the best of ``n_points`` speeds spanning [lo, hi] of each step.
+
+    With ``refine``, a golden-section search in the bracket around the best grid point follows
+    (exact up to ``xtol_rad_s`` for convex motor models).
+
+    Parameters
+    ----------
+    problem : SplitProblem
+        The batch of speed-coupling steps.
+    n_points : int
+        Grid points per step, ≥ 2.
+    refine : bool, optional
+        Refine by golden section (default: when both motor models are convex).
+    xtol_rad_s : float
+        Width of the final golden-section bracket, rad/s.
+    chunk : int
+        Largest number of grid evaluations (steps × ``n_points``) held in memory at once.
+
+    Returns
+    -------
+    SplitSolution
+        The split of every step (``method="grid"``): speeds (rad/s), loss and electrical power (W).
+
+    Raises
+    ------
+    ValueError
+        When ``n_points < 2``.
+    """
     if n_points < 2:
         raise ValueError("n_points must be ≥ 2")
     if refine is None:
@@ -56,8 +82,25 @@ def solve_split_grid(
 
 
 def golden_section(fun, a: np.ndarray, b: np.ndarray, xtol: float) -> np.ndarray:
-    """Vectorised golden-section minimisation of a unimodal ``fun`` on each [a_i, b_i]
-    (one evaluation of ``fun`` over the batch per iteration)."""
+    """Vectorised golden-section minimisation of a unimodal ``fun`` on each [a_i, b_i].
+
+    One evaluation of ``fun`` over the batch per iteration; the number of iterations is set by the
+    widest bracket.
+
+    Parameters
+    ----------
+    fun : callable
+        Maps an array of shape (n,) to values of the same shape (unimodal in each entry).
+    a, b : ndarray
+        Brackets, shape (n,), ``a ≤ b``.
+    xtol : float
+        Width of the final bracket, in the unit of ``a`` and ``b``.
+
+    Returns
+    -------
+    ndarray
+        Midpoints of the final brackets, shape (n,).
+    """
     a, b = a.astype(float), b.astype(float)
     width = float(np.max(b - a)) if a.size else 0.0
     if width <= xtol:
@@ -76,15 +119,54 @@ def golden_section(fun, a: np.ndarray, b: np.ndarray, xtol: float) -> np.ndarray
 
 
 def park_idle_sun(torque_mg1, lo, hi, omega_mg1):
-    """ω_MG1 with the sun parked where speed coupling carries no torque (``T_MG1 = 0``, so by eq. (6)
-    ``T_MG2 = 0`` too and every split costs nothing): ω_MG1 = 0 if [lo, hi] allows it, else the
-    nearest bound. Elsewhere ``omega_mg1`` unchanged. Arrays broadcast."""
+    """ω_MG1 with the sun parked where speed coupling carries no torque.
+
+    Where ``T_MG1 = 0`` (so by eq. (6) ``T_MG2 = 0`` too and every split costs nothing) ω_MG1 = 0 if
+    [lo, hi] allows it, else the nearest bound; elsewhere ``omega_mg1`` unchanged. Arrays broadcast.
+
+    Parameters
+    ----------
+    torque_mg1 : ndarray
+        MG1 torque, N·m.
+    lo, hi : ndarray
+        Bounds of ω_MG1, rad/s.
+    omega_mg1 : ndarray
+        The chosen MG1 speed, rad/s.
+
+    Returns
+    -------
+    ndarray
+        MG1 speed, rad/s, the broadcast shape of the inputs.
+    """
     return np.where(torque_mg1 == 0.0, np.clip(0.0, lo, hi), omega_mg1)
 
 
 def solve_split(problem: SplitProblem, method: str = "grid", **options) -> SplitSolution:
-    """Solve with ``grid`` (reference), ``casadi`` (IPOPT) or ``cvxpy`` (Clarabel); the programs'
-    unconverged steps fall back to the grid with a warning."""
+    """Solve eq. (26) for every step with ``grid`` (reference), ``casadi`` (IPOPT) or ``cvxpy`` (Clarabel).
+
+    The programs' steps that fail certification fall back to the grid with a warning.
+
+    Parameters
+    ----------
+    problem : SplitProblem
+        The batch of speed-coupling steps.
+    method : str
+        One of :data:`formulations.strategy.SPLIT_METHODS`: ``grid``, ``casadi`` or ``cvxpy``.
+    **options
+        Options of :func:`solve_split_grid` (``n_points``, ``refine``, ``xtol_rad_s``, ``chunk``; for
+        the programs they configure the fallback) and, for the programs, those of
+        :func:`solvers.split_programs.solve_detailed`.
+
+    Returns
+    -------
+    SplitSolution
+        The split of every step: speeds (rad/s), loss and electrical power (W).
+
+    Raises
+    ------
+    ValueError
+        For an unknown method.
+    """
     if method == "grid":
         return solve_split_grid(problem, **options)
     if method in ("casadi", "cvxpy"):

@@ -8,7 +8,8 @@ program did not report ``optimal`` (CVXPY), is reported by index in a ``warnings
 a fallback solver (:func:`solvers.split.solve_split` passes the grid reference); without one the
 steps raise :class:`SplitNotConverged`. An unconverged number is never returned. Only convex
 (parametric) motor models are accepted; a map model raises
-:class:`~formulations.errors.InputError` (use ``split="grid"``).
+:class:`~formulations.errors.InputError` (use ``split="grid"``). :func:`solve` is what
+:func:`solvers.split.solve_split` dispatches to.
 """
 
 from __future__ import annotations
@@ -52,8 +53,25 @@ CVXPY_ACCEPTED = ("optimal",)
 
 @dataclass
 class SolveReport:
-    """What a program solve did: solver status, the indices (into the problem) of steps that failed
-    the check and fell back to the grid, and wall times (s)."""
+    """What a program solve did: solver status, the steps that failed the check, solver time.
+
+    Attributes
+    ----------
+    method : str
+        ``casadi`` or ``cvxpy``.
+    status : str
+        The solver's status (CVXPY: the blocks' distinct statuses, joined by semicolons).
+    n_steps : int
+        Number of steps of the problem.
+    fallback_steps : ndarray of int
+        Indices (into the problem) of the steps that failed the check and went to the fallback.
+    solve_time_s : float
+        The solver's own time over all blocks, s.
+    iterations : int or None
+        Solver iterations, summed over the blocks.
+    max_certified_gap_w : float
+        Largest certified gap of the accepted steps, W.
+    """
 
     method: str
     status: str
@@ -68,11 +86,28 @@ class SolveReport:
 def convex_lower_bound(fun, lo: np.ndarray, hi: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Certified lower bound of ``min over [lo, hi]`` of a convex ``fun`` from samples, per row.
 
-    ``points`` (n, m) are sample abscissae inside [lo_i, hi_i] (any order, repeats allowed); the
-    end points are added. Between two neighbouring samples a convex function lies above the
-    extension of each neighbouring chord (the chords left and right of the segment); the minimum
-    over a segment of the larger of those two lines is taken exactly (at an end or where they
-    cross). ``fun`` maps an (n, m) array to losses of the same shape."""
+    Parameters
+    ----------
+    fun : callable
+        Maps an (n, m) array of abscissae to values of the same shape (convex in each row).
+    lo, hi : ndarray
+        Interval of each row, shape (n,), ``lo ≤ hi``.
+    points : ndarray
+        Sample abscissae, shape (n, m), any order, repeats allowed; clipped to [lo_i, hi_i], and the
+        end points are added.
+
+    Returns
+    -------
+    ndarray
+        Lower bound of each row's minimum, shape (n,), in the unit of ``fun`` (the value at ``lo``
+        for a point interval).
+
+    Notes
+    -----
+    Between two neighbouring samples a convex function lies above the extension of each
+    neighbouring chord (the chords left and right of the segment); the minimum over a segment of
+    the larger of those two lines is taken exactly (at an end or where they cross).
+    """
     t = np.sort(np.concatenate([lo[:, None], np.clip(points, lo[:, None], hi[:, None]), hi[:, None]], axis=1), axis=1)
     f = fun(t)
     dt = np.diff(t, axis=1)
@@ -113,9 +148,24 @@ def convex_lower_bound(fun, lo: np.ndarray, hi: np.ndarray, points: np.ndarray) 
 
 
 def certified_gap_w(problem: SplitProblem, omega_mg1: np.ndarray) -> np.ndarray:
-    """Certified bound on ``loss(ω) − min loss`` per step, W (0 on infeasible steps, inf on NaN or
-    out-of-interval speeds): the loss is convex in ω_MG1 on [lo, hi] (parametric models), so
-    :func:`convex_lower_bound` with samples at ``ω ± 10⁻⁴·4^j`` rad/s (j = 0..9) bounds the minimum."""
+    """Certified bound on ``loss(ω) − min loss`` per step of eq. (26).
+
+    The loss is convex in ω_MG1 on [lo, hi] (parametric models), so :func:`convex_lower_bound`
+    with samples at ``ω ± 10⁻⁴·4^j`` rad/s (j = 0..9) bounds the minimum.
+
+    Parameters
+    ----------
+    problem : SplitProblem
+        The batch of speed-coupling steps.
+    omega_mg1 : ndarray
+        The split to check: MG1 speed, rad/s, shape (n,).
+
+    Returns
+    -------
+    ndarray
+        The gap, W, shape (n,): 0 on infeasible steps, +inf where ``omega_mg1`` is NaN or outside
+        [lo, hi].
+    """
     ok = problem.feasible
     lo, hi = np.where(ok, problem.lo, 0.0), np.where(ok, problem.hi, 0.0)
     w = np.where(ok, omega_mg1, 0.0)
@@ -131,7 +181,26 @@ def certified_gap_w(problem: SplitProblem, omega_mg1: np.ndarray) -> np.ndarray:
 
 def certify(problem: SplitProblem, omega_mg1: np.ndarray, atol_w: float = CERT_ATOL_W,
             rtol: float = CERT_RTOL) -> tuple[np.ndarray, np.ndarray]:
-    """``(passed, gap_w)`` per step: the certified gap and whether it is ≤ ``atol_w + rtol·loss``."""
+    """Check a split per step: is its certified gap ≤ ``atol_w + rtol·loss``?
+
+    Parameters
+    ----------
+    problem : SplitProblem
+        The batch of speed-coupling steps.
+    omega_mg1 : ndarray
+        The split to check: MG1 speed, rad/s, shape (n,).
+    atol_w : float
+        Absolute tolerance, W (default :data:`CERT_ATOL_W`, 1 mW).
+    rtol : float
+        Tolerance relative to the step's loss (default :data:`CERT_RTOL`, 1e-7).
+
+    Returns
+    -------
+    passed : ndarray of bool
+        Steps that pass, shape (n,).
+    gap_w : ndarray
+        Their certified gap (:func:`certified_gap_w`), W, shape (n,).
+    """
     gap = certified_gap_w(problem, omega_mg1)
     ok = problem.feasible
     lo, hi = np.where(ok, problem.lo, 0.0), np.where(ok, problem.hi, 0.0)
@@ -174,7 +243,32 @@ def _checked(problem: SplitProblem, omega_mg1: np.ndarray, report: SolveReport,
 
 def solve_casadi(program: CasadiSplitProgram, problem: SplitProblem,
                  fallback: Fallback | None = None) -> tuple[SplitSolution, SolveReport]:
-    """Solve ``problem`` with a built NLP; returns the checked solution and a :class:`SolveReport`."""
+    """Solve eq. (26) for every step of ``problem`` with a built CasADi NLP (IPOPT), checked per step.
+
+    Parameters
+    ----------
+    program : CasadiSplitProgram
+        The NLP, built for the padded size of the problem (:func:`padded_size`).
+    problem : SplitProblem
+        The batch of speed-coupling steps.
+    fallback : callable, optional
+        Solver for the steps that fail the check (``SplitProblem -> SplitSolution``); without one
+        they raise :class:`SplitNotConverged`.
+
+    Returns
+    -------
+    solution : SplitSolution
+        The checked split of every step.
+    report : SolveReport
+        Status, fallback steps and solver time.
+
+    Raises
+    ------
+    InputError
+        When the program's size is not the problem's padded size.
+    SplitNotConverged
+        When steps fail the check and there is no ``fallback``.
+    """
     d = program_data(problem)
     if d.size != program.size:
         raise InputError(f"split program built for {program.size} steps, problem padded to {d.size}")
@@ -197,8 +291,37 @@ def solve_casadi(program: CasadiSplitProgram, problem: SplitProblem,
 def solve_cvxpy(program: CvxpySplitProgram, problem: SplitProblem, solver: str = cp.CLARABEL,
                 solver_options: dict | None = None,
                 fallback: Fallback | None = None) -> tuple[SplitSolution, SolveReport]:
-    """Solve ``problem`` with a built convex program (Clarabel by default): the steps go through the
-    program ``program.size`` at a time (the last block padded), each block a DPP re-solve."""
+    """Solve eq. (26) for every step of ``problem`` with a built CVXPY program, checked per step.
+
+    The steps go through the program ``program.size`` at a time (the last block padded), each block
+    a DPP re-solve; a block whose status is not ``optimal`` is not trusted (its steps fall back).
+
+    Parameters
+    ----------
+    program : CvxpySplitProgram
+        The DPP program (any block size).
+    problem : SplitProblem
+        The batch of speed-coupling steps.
+    solver : str
+        CVXPY solver name (default Clarabel).
+    solver_options : dict, optional
+        Keyword arguments of ``cvxpy.Problem.solve``.
+    fallback : callable, optional
+        Solver for the steps that fail the check (``SplitProblem -> SplitSolution``); without one
+        they raise :class:`SplitNotConverged`.
+
+    Returns
+    -------
+    solution : SplitSolution
+        The checked split of every step.
+    report : SolveReport
+        Status, fallback steps and solver time.
+
+    Raises
+    ------
+    SplitNotConverged
+        When steps fail the check and there is no ``fallback``.
+    """
     size = program.size
     x1 = np.full(problem.size, np.nan)
     statuses, solve_time, iterations = [], 0.0, 0
@@ -228,9 +351,35 @@ def solve_cvxpy(program: CvxpySplitProgram, problem: SplitProblem, solver: str =
 # --------------------------------------------------------------------------- entry point
 def solve_detailed(problem: SplitProblem, method: str, fallback: Fallback | None = None,
                    **options) -> tuple[SplitSolution, SolveReport]:
-    """:func:`solve` plus its :class:`SolveReport`. ``options``: for ``casadi`` IPOPT options
-    (``ipopt={...}``), for ``cvxpy`` ``solver`` / ``solver_options`` / ``block`` (steps per program).
-    ``fallback`` re-solves steps that fail certification (see :func:`_checked`)."""
+    """:func:`solve` plus its :class:`SolveReport`.
+
+    Parameters
+    ----------
+    problem : SplitProblem
+        The batch of speed-coupling steps (parametric motor models only).
+    method : {"casadi", "cvxpy"}
+        The program: CasADi NLP (IPOPT) or CVXPY convex program (Clarabel by default).
+    fallback : callable, optional
+        Solver for the steps that fail certification (``SplitProblem -> SplitSolution``, with a
+        warning); without one they raise :class:`SplitNotConverged`.
+    **options
+        For ``casadi``: ``ipopt={...}`` (IPOPT options); for ``cvxpy``: ``solver``,
+        ``solver_options`` and ``block`` (steps per program, default :data:`CVXPY_BLOCK`).
+
+    Returns
+    -------
+    solution : SplitSolution
+        The checked split of every step.
+    report : SolveReport
+        Status, fallback steps and solver time.
+
+    Raises
+    ------
+    InputError
+        For a map motor model, an unknown method or an unknown option.
+    SplitNotConverged
+        When steps fail certification and there is no ``fallback``.
+    """
     check_parametric(problem)
     if method not in METHODS:
         raise InputError(f"split program: method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -251,6 +400,23 @@ def solve_detailed(problem: SplitProblem, method: str, fallback: Fallback | None
 
 
 def solve(problem: SplitProblem, method: str, fallback: Fallback | None = None, **options) -> SplitSolution:
-    """Eq. (26) for every step of ``problem`` with ``casadi`` (IPOPT) or ``cvxpy`` (Clarabel), checked
-    per step (failures go to ``fallback`` with a warning, or raise :class:`SplitNotConverged`)."""
+    """Eq. (26) for every step of ``problem`` with ``casadi`` (IPOPT) or ``cvxpy`` (Clarabel), checked per step.
+
+    Parameters
+    ----------
+    problem : SplitProblem
+        The batch of speed-coupling steps (parametric motor models only).
+    method : {"casadi", "cvxpy"}
+        The program to solve.
+    fallback : callable, optional
+        Solver for the steps that fail certification (with a warning); without one they raise
+        :class:`SplitNotConverged`.
+    **options
+        Solver options, see :func:`solve_detailed`.
+
+    Returns
+    -------
+    SplitSolution
+        The checked split of every step: speeds (rad/s), loss and electrical power (W).
+    """
     return solve_detailed(problem, method, fallback, **options)[0]

@@ -17,11 +17,11 @@ import pandas as pd
 
 from formulations.battery import BatteryPack
 from formulations.cycle import DriveCycle
-from formulations.motor import MOTOR_MODELS, make_motor
 from formulations.planetary import MODE_NAMES, DualMotorPowertrain, SingleMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import rad_s_to_rpm, rpm_to_rad_s
 from formulations.vehicle import Vehicle
+from iotools.components import MOTOR_MODELS, make_motor
 from iotools.cycles import load_cycle
 from iotools.paths import paper_values
 from solvers.simulate import SimulationResult, simulate_dual, simulate_single
@@ -51,26 +51,49 @@ class Setup:
     soc_init: float
 
     @classmethod
-    def from_context(cls, ctx: StudyContext, model: str | None = None, regen: bool | None = None) -> Setup:
-        """The configured cars, optionally with another motor model or regeneration setting."""
+    def from_context(cls, ctx: StudyContext, model: str | None = None, regen: bool | None = None,
+                     loss_scale: float | None = None) -> Setup:
+        """The configured cars, optionally with another motor model, regeneration setting or loss scale
+        (``None``: the configured ``[motors] loss_scale`` for the configured model, 1 for another model)."""
         cfg = ctx.config
+        if loss_scale is None:
+            loss_scale = cfg.get("motors", "loss_scale") if model in (None, cfg.get("motors", "model")) else 1.0
         model = model or cfg.get("motors", "model")
         spec = {w: ctx.motor_spec(w) for w in ("mg1", "mg2", "baseline")}
+        return cls.from_motors(ctx, {w: make_motor(spec[w], model, loss_scale) for w in spec}, regen)
+
+    @classmethod
+    def from_motors(cls, ctx: StudyContext, motors: dict, regen: bool | None = None,
+                    auxiliary_power_w: float | None = None) -> Setup:
+        """The configured cars with the given motor models (``mg1``, ``mg2``, ``baseline``), optionally
+        another regeneration setting or auxiliary load (W; ``None``: the configured one)."""
+        cfg = ctx.config
         d = ctx.design
         strategy = ctx.strategy if regen is None else replace(ctx.strategy, regen=regen)
+        vehicle = ctx.vehicle
+        if auxiliary_power_w is not None:
+            vehicle = replace(vehicle, auxiliary_power_w=auxiliary_power_w)
         return cls(
-            ctx.vehicle,
-            SingleMotorPowertrain(make_motor(spec["baseline"], model), cfg.get("design", "single_i0")),
-            DualMotorPowertrain(make_motor(spec["mg1"], model), make_motor(spec["mg2"], model), d.k, d.i1, d.i0),
+            vehicle,
+            SingleMotorPowertrain(motors["baseline"], cfg.get("design", "single_i0")),
+            DualMotorPowertrain(motors["mg1"], motors["mg2"], d.k, d.i1, d.i0),
             strategy, ctx.battery, cfg.get("battery", "soc_init"),
         )
 
+    def single_result(self, cycle: DriveCycle, auxiliary_power_w=None) -> SimulationResult:
+        """The single-motor car on ``cycle``; ``auxiliary_power_w`` (W, a number or an array: one result
+        row per value) overrides the vehicle's auxiliary load."""
+        return simulate_single(cycle, self.vehicle, self.single, regen=self.strategy.regen, battery=self.battery,
+                               soc_init=self.soc_init, auxiliary_power_w=auxiliary_power_w)
+
+    def dual_result(self, cycle: DriveCycle) -> SimulationResult:
+        """The dual-motor car (every design of ``self.dual``) on ``cycle``."""
+        return simulate_dual(cycle, self.vehicle, self.dual, self.strategy, battery=self.battery,
+                             soc_init=self.soc_init)
+
     def compare(self, cycle: DriveCycle) -> tuple[SimulationResult, SimulationResult]:
         """Simulate both cars on ``cycle``: (single result, dual result)."""
-        rs = simulate_single(cycle, self.vehicle, self.single, regen=self.strategy.regen, battery=self.battery,
-                             soc_init=self.soc_init)
-        rd = simulate_dual(cycle, self.vehicle, self.dual, self.strategy, battery=self.battery, soc_init=self.soc_init)
-        return rs, rd
+        return self.single_result(cycle), self.dual_result(cycle)
 
 
 def saving_pct(single_kwh: float, dual_kwh: float) -> float:
@@ -116,11 +139,13 @@ def run(ctx: StudyContext) -> StudyResult:
             "dual_kwh_deviation_pct": pct_diff(entry["dual_kwh"], ref["dual_kwh"]) if ref else np.nan,
             "note": _note(name),
         })
+    results["motor_model"] = ctx.config.get("motors", "model")  # the model Table 7 used (a non-cycle key)
     tables = {"table7_energy": pd.DataFrame(rows)}
 
     sensitivity = sensitivity_table(ctx, {n: cycles[n] for n in SENSITIVITY_CYCLES if n in cycles})
     tables["energy_sensitivity"] = sensitivity
     tables.update(figure_tables(setup, sims["UDDS"]))
+    tables["table2_working_status"] = working_status_table(sims["UDDS"][1], paper.get("table2", {}))
     tables["fig9_soc_5udds"], fig9 = fig9_table(setup, cycles["UDDS"])
     results_also = {
         "energy_sensitivity": sensitivity.to_dict(orient="records"),
@@ -156,6 +181,91 @@ def sensitivity_table(ctx: StudyContext, cycles: dict[str, DriveCycle]) -> pd.Da
                 s, d = rs.energies_kwh()[0], rd.energies_kwh()[0]
                 rows.append({"motor_model": model, "regen": regen, "cycle": name, "single_kwh": s,
                              "dual_kwh": d, "saving_pct": saving_pct(s, d)})
+    return pd.DataFrame(rows)
+
+
+TABLE2_COMPONENTS = (("mg1", "MG1"), ("mg2", "MG2"), ("sun_gear", "Sun gear"), ("ring_gear", "Ring gear"))
+
+
+def working_status(result: SimulationResult, design: int = 0) -> dict[str, dict]:
+    """Table 2 from a dual-motor run: per mode (``mg1``, ``mg2``, ``dual``), the status of each component.
+
+    A motor is ``ON`` in a mode when it carries torque (``|T| > 0``) on some moving step of that mode, else
+    ``OFF``; the sun gear (MG1's shaft) and the ring gear (MG2's shaft through i1) are ``Locked`` when their
+    speed is 0 on every moving step of the mode, else ``ON``. A mode the run never used is ``not used``.
+    Standstill steps carry no mode and are left out.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A dual-motor simulation (``powertrain == "dual"``).
+    design : int
+        The design row of the result.
+
+    Returns
+    -------
+    dict
+        ``{mode: {"mg1": ..., "mg2": ..., "sun_gear": ..., "ring_gear": ..., "steps": int,
+        "max_abs_torque_mg1_nm": ..., "max_abs_torque_mg2_nm": ..., "max_abs_speed_sun_rpm": ...,
+        "max_abs_speed_ring_rpm": ...}}``.
+    """
+    if result.powertrain != "dual":
+        raise ValueError("working_status needs a dual-motor result")
+    moving = np.broadcast_to(result.moving, result.mode.shape)[design]
+    torque = {"mg1": np.abs(result.torque_mg1_nm[design]), "mg2": np.abs(result.torque_mg2_nm[design])}
+    # the sun turns with MG1; the ring turns with MG2 (through the fixed gear i1: zero together)
+    speed = {"sun_gear": np.abs(result.omega_mg1_rad_s[design]), "ring_gear": np.abs(result.omega_mg2_rad_s[design])}
+    out = {}
+    for code, mode in enumerate(MODE_NAMES):
+        sel = moving & (result.mode[design] == code)
+        entry: dict = {"steps": int(sel.sum())}
+        for key, values in torque.items():
+            peak = float(values[sel].max()) if sel.any() else 0.0
+            entry[key] = "not used" if not sel.any() else ("ON" if peak > 0 else "OFF")
+            entry[f"max_abs_torque_{key}_nm"] = peak
+        for key, values in speed.items():
+            peak = float(values[sel].max()) if sel.any() else 0.0
+            entry[key] = "not used" if not sel.any() else ("Locked" if peak == 0 else "ON")
+            entry[f"max_abs_speed_{key.removesuffix('_gear')}_rpm"] = float(rad_s_to_rpm(peak))
+        out[mode] = entry
+    return out
+
+
+def working_status_table(result: SimulationResult, paper: dict) -> pd.DataFrame:
+    """Table 2 (component working status per mode) derived from a dual-motor run (:func:`working_status`),
+    ours beside the paper's.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The dual-motor run (the study uses UDDS).
+    paper : dict
+        The paper's Table 2 (``paper_values()["table2"]``: ``{mode: {component: status}}``); may be empty.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per component (MG1, MG2, sun gear, ring gear); columns ``<mode>`` (ours) and
+        ``<mode>_paper`` for the three modes, ``agrees`` and an ``evidence`` note (steps of each mode and
+        the largest absolute torque or speed in it).
+    """
+    status = working_status(result)
+    rows = []
+    for key, label in TABLE2_COMPONENTS:
+        row: dict = {"component": label}
+        for mode in MODE_NAMES:
+            row[mode] = status[mode][key]
+            row[f"{mode}_paper"] = (paper.get(mode) or {}).get(key, "")
+        row["agrees"] = all(row[m] == row[f"{m}_paper"] for m in MODE_NAMES) if paper else np.nan
+        if key in ("mg1", "mg2"):
+            what, unit, field = "max |T|", "N m", f"max_abs_torque_{key}_nm"
+        else:
+            what, unit, field = "max |speed|", "rpm", f"max_abs_speed_{key.removesuffix('_gear')}_rpm"
+        steps = "/".join(str(status[m]["steps"]) for m in MODE_NAMES)
+        peaks = " / ".join(f"{status[m][field]:.1f}" for m in MODE_NAMES)
+        row["evidence"] = (f"moving steps of {result.cycle.name} in mg1/mg2/dual mode: {steps}; "
+                           f"{label} {what} in mg1/mg2/dual mode: {peaks} {unit}")
+        rows.append(row)
     return pd.DataFrame(rows)
 
 

@@ -11,11 +11,20 @@ from __future__ import annotations
 import argparse
 import json
 
+from formulations.cycle import DriveCycle
 from formulations.design import PlanetaryDesign
-from formulations.motor import MOTOR_MODELS
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
 from formulations.strategy import SPLIT_METHODS
-from iotools.config import build_battery, build_design, build_motor, build_strategy, build_vehicle, load_config
+from iotools.components import MOTOR_MODELS
+from iotools.config import (
+    Config,
+    build_battery,
+    build_design,
+    build_motor,
+    build_strategy,
+    build_vehicle,
+    load_config,
+)
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual, simulate_single
 from studies.common import add_config_flags, add_debug_flag, jsonable, run_cli
@@ -39,35 +48,81 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def evaluate(args: argparse.Namespace) -> dict:
-    sets = list(args.set)
-    if args.motor_model:
-        sets.append(f"motors.model={args.motor_model}")
-    if args.soc_init is not None:
-        sets.append(f"battery.soc_init={args.soc_init}")
-    if args.split:
-        sets.append(f"strategy.split={args.split}")
-    if args.no_regen:
+def evaluation_config(config_files=(), sets=(), motor_model: str | None = None, soc_init: float | None = None,
+                      split: str | None = None, no_regen: bool = False) -> Config:
+    """The configuration of an evaluation: the files and ``--set`` overrides, then the evaluate flags on top.
+
+    Parameters
+    ----------
+    config_files : sequence of str
+        ``--config`` files.
+    sets : sequence of str
+        ``--set section.key=value`` overrides.
+    motor_model, soc_init, split, no_regen
+        ``--motor-model``, ``--soc-init``, ``--split`` and ``--no-regen`` (None/False: the configuration's).
+
+    Returns
+    -------
+    Config
+        The validated configuration (``studies.fleet`` builds its trips' set-up with this too).
+    """
+    sets = list(sets)
+    if motor_model:
+        sets.append(f"motors.model={motor_model}")
+    if soc_init is not None:
+        sets.append(f"battery.soc_init={soc_init}")
+    if split:
+        sets.append(f"strategy.split={split}")
+    if no_regen:
         sets.append("strategy.regen=false")
-    cfg = load_config(args.config, sets)
+    return load_config(list(config_files), sets)
+
+
+def evaluate(args: argparse.Namespace) -> dict:
+    cfg = evaluation_config(args.config, args.set, args.motor_model, args.soc_init, args.split, args.no_regen)
     cycle = load_cycle(args.cycle)
+    return evaluate_cycle(cfg, cycle, args.powertrain, args.k, args.i1, args.i0, args.strategy)
+
+
+def evaluate_cycle(cfg: Config, cycle: DriveCycle, powertrain: str = "dual", k: float | None = None,
+                   i1: float | None = None, i0: float | None = None, strategy_name: str = "rule") -> dict:
+    """Simulate one design on one cycle: the one code path of ``studies.evaluate`` and ``studies.fleet``.
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration (:func:`evaluation_config`).
+    cycle : DriveCycle
+        The cycle.
+    powertrain : {"single", "dual"}
+        The single-motor baseline or the planetary dual-motor car.
+    k, i1, i0 : float, optional
+        The design (None: the configuration's; the single-motor car takes only ``i0``).
+    strategy_name : {"rule", "dp"}
+        Rule-based control or the DP optimum (dual only).
+
+    Returns
+    -------
+    dict
+        The ``evaluate --json`` keys (DESIGN §7).
+    """
     vehicle, battery = build_vehicle(cfg), build_battery(cfg)
     soc_init = cfg.get("battery", "soc_init")
     strategy = build_strategy(cfg)
-    if args.powertrain == "single":
-        i0 = args.i0 if args.i0 is not None else cfg.get("design", "single_i0")
+    if powertrain == "single":
+        i0 = i0 if i0 is not None else cfg.get("design", "single_i0")
         result = simulate_single(cycle, vehicle, SingleMotorPowertrain(build_motor(cfg, "baseline"), i0),
                                  regen=strategy.regen, battery=battery, soc_init=soc_init)
         return result.summary()
     d = build_design(cfg)
-    given = {n: getattr(args, n) for n in ("k", "i1", "i0")}
+    given = {"k": k, "i1": i1, "i0": i0}
     design = PlanetaryDesign(*(getattr(d, n) if v is None else v for n, v in given.items()))
-    powertrain = DualMotorPowertrain(build_motor(cfg, "mg1"), build_motor(cfg, "mg2"), design.k, design.i1, design.i0)
-    if args.strategy == "dp":
+    dual = DualMotorPowertrain(build_motor(cfg, "mg1"), build_motor(cfg, "mg2"), design.k, design.i1, design.i0)
+    if strategy_name == "dp":
         from solvers.dp import evaluate_dp
 
-        return evaluate_dp(cycle, vehicle, powertrain, strategy, soc_init=soc_init, battery=battery)
-    return simulate_dual(cycle, vehicle, powertrain, strategy, battery=battery, soc_init=soc_init).summary()
+        return evaluate_dp(cycle, vehicle, dual, strategy, soc_init=soc_init, battery=battery)
+    return simulate_dual(cycle, vehicle, dual, strategy, battery=battery, soc_init=soc_init).summary()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,6 +3,8 @@
 
 Studies run in the order of ``STUDIES``; a later study may use an earlier one's results through
 the context (the PSO runs once and is shared by transmission, pso_vs_dp, performance and pareto).
+The identification runs first when selected: it sets the motor model, loss scale, auxiliary load and
+regeneration of every later study of the run (``ctx.config``), unless the user configured them.
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ from studies.common import (
 )
 
 STUDIES: dict[str, str] = {
+    # first: its chosen motor model, loss scale, auxiliary load and regeneration become the run's configuration
+    "identification": "studies.identification",
     "sizing": "studies.sizing",
     "cycle_stats": "studies.cycle_stats",
     "motor_matching": "studies.motor_matching",

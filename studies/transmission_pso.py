@@ -165,7 +165,7 @@ def ratios_nlp(ctx: StudyContext) -> dict:
         :meth:`solvers.ratios.RatioResult.as_dict`, plus ``motor_model`` (the parametric model the NLP used).
     """
     mg1, mg2 = ctx.motor("mg1"), ctx.motor("mg2")
-    if not (mg1.convex and mg2.convex and hasattr(mg1, "speed_polynomial")):
+    if not (mg1.convex and mg2.convex):
         return {"best": None, "starts": [], "note": f"the NLP needs a parametric loss model; {mg1.model_name} is not"}
     result = optimise_ratios(DEFAULT_CYCLES, n_starts=2 if ctx.quick else 6, seed=ctx.seed, vehicle=ctx.vehicle,
                              mg1=mg1, mg2=mg2, strategy=ctx.strategy)

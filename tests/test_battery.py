@@ -16,8 +16,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from formulations.battery import BatteryPack, CellData, default_pack, load_cell, simulate_pack
+from formulations.battery import BatteryPack, CellData, simulate_pack
 from formulations.errors import InputError
+from iotools.components import default_pack, load_cell
 
 COMPONENTS = Path(__file__).resolve().parents[1] / "data" / "components"
 

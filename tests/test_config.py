@@ -85,4 +85,5 @@ def test_missing_required_key_is_reported(monkeypatch, tmp_path):
 def test_every_schema_key_has_a_default():
     cfg = load_config()
     for section, keys in SCHEMA.items():
-        assert set(keys) == set(cfg.values[section]), section
+        # optional keys (a motor's own map_file, ...) have no default: absent means "not used"
+        assert {k for k, key in keys.items() if key.required} == set(cfg.values[section]), section

@@ -10,11 +10,12 @@ import pytest
 
 from formulations.demand import wheel_demand
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
+from formulations.motor import MG1_SPEC, MG2_SPEC
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
+from iotools.components import make_motor
 from iotools.cycles import load_cycle
 from solvers.dp import (
     MODE_REST,

@@ -6,9 +6,10 @@ import pytest
 from formulations.cycle import DriveCycle
 from formulations.design import PAPER_OPTIMIZED_DESIGN as D
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
+from formulations.motor import MG1_SPEC, MG2_SPEC
 from formulations.planetary import DualMotorPowertrain
 from formulations.vehicle import Vehicle
+from iotools.components import make_motor
 from iotools.cycles import load_cycle
 from solvers.forward import PIDriver, compare_with_backward, simulate_forward
 

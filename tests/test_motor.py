@@ -21,16 +21,15 @@ from formulations.motor import (
     BASELINE_SPEC,
     MG1_SPEC,
     MG2_SPEC,
-    MOTOR_MODELS,
     LossCoefficients,
     MotorSpec,
     envelope_constraint_values,
     evaluate_polynomial,
-    make_motor,
     max_torque_nm,
     speed_polynomial,
     torque_at_power_nm,
 )
+from iotools.components import MOTOR_MODELS, make_motor
 
 COMPONENTS = Path(__file__).resolve().parents[1] / "data" / "components"
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm

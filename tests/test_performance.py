@@ -6,11 +6,12 @@ from scipy.integrate import quad
 
 from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.errors import InputError
-from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, make_motor
+from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
 from formulations.transmission import adhesion_force_n, grade_from_force, mg1_max_grade_pct
 from formulations.units import kmh_to_ms
 from formulations.vehicle import Vehicle, road_load_force_n
+from iotools.components import make_motor
 from solvers.performance import (
     acceleration_times_s,
     full_load_performance,

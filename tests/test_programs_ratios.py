@@ -13,9 +13,10 @@ import pytest
 
 from formulations.design import PRIMARY_DESIGN
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC, envelope_constraint_values, evaluate_polynomial, make_motor
+from formulations.motor import MG1_SPEC, MG2_SPEC, envelope_constraint_values, evaluate_polynomial
 from formulations.transmission import constraint_values, is_feasible
 from formulations.vehicle import Vehicle
+from iotools.components import make_motor
 from solvers import ratios as solver_ratios
 
 V = Vehicle()

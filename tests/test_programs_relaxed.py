@@ -13,10 +13,11 @@ import pytest
 
 from formulations.cycle import DriveCycle
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
+from formulations.motor import MG1_SPEC, MG2_SPEC
 from formulations.planetary import DualMotorPowertrain
 from formulations.programs.relaxed import shift_lp
 from formulations.vehicle import Vehicle
+from iotools.components import make_motor
 from iotools.cycles import load_cycle
 from solvers.relaxation import mode_costs, relaxation_bound, viterbi_min
 from studies.common import StudyContext

@@ -29,11 +29,12 @@ from formulations.cycle import DriveCycle
 from formulations.demand import wheel_demand
 from formulations.design import PAPER_OPTIMIZED_DESIGN
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
+from formulations.motor import MG1_SPEC, MG2_SPEC
 from formulations.planetary import DualMotorPowertrain, carrier_torque_nm
 from formulations.programs import split as programs
 from formulations.strategy import RuleBasedStrategy
 from formulations.vehicle import Vehicle
+from iotools.components import make_motor
 from iotools.cycles import load_cycle
 from solvers import split_programs
 from solvers.simulate import simulate_dual

@@ -187,7 +187,8 @@ def test_every_number_in_the_tables_equals_its_source(full):
     out, _ = full
     tables = tex_tables((out / "report.tex").read_text())
     sources = _tables()
-    expected = {s for s in sources if s in TABLES and TABLES[s].table} | {"zz_unknown_study"}
+    # tables reshaped by a view (pivots, excerpts) are "derived" and checked by their own tests below
+    expected = {s for s in sources if s in TABLES and TABLES[s].table and not TABLES[s].view} | {"zz_unknown_study"}
     assert set(tables) == expected
     for stem, (columns, rows) in tables.items():
         frame = sources[stem]
@@ -362,16 +363,216 @@ def test_pdflatex_fallback_builds_the_pdf(tmp_path):
     assert "undefined references" not in log.read_text(errors="replace")
 
 
-def test_headline_states_the_saving_under_each_motor_model():
+# ----------------------------------------------------------------------------- headline, views, Table 2
+
+MODELS = ("param-a", "map_b&")  # the second with LaTeX specials
+CYCLES4 = ("NEDC", "UDDS", "WLTC", "Zibo")
+
+
+def _sensitivity_rows() -> list[dict]:
+    rows = []
+    for i, model in enumerate(MODELS):
+        for regen in (True, False):
+            for j, cycle in enumerate(CYCLES4):
+                single = 2.0 + j + (0.0 if regen else 0.4)
+                saving = (-0.46 if (i, j) == (0, 0) else 1.0 + 2.3 * i + 0.7 * j) - (0.0 if regen else 1.1)
+                rows.append({"motor_model": model, "regen": regen, "cycle": cycle, "single_kwh": single,
+                             "dual_kwh": single * (1 - saving / 100), "saving_pct": saving})
+    return rows
+
+
+def derived_tables(tex: str) -> list[tuple[str, str, list[str], list[list[str]]]]:
+    """Tables reshaped by a view: (view stem, source CSV stem, columns, data rows), in order of appearance."""
+    out = []
+    pattern = r"% derived table (.*?) from tables/(.*?)\.csv\n% columns: (.*?)\n.*?\\midrule\n(.*?)\\bottomrule"
+    for m in re.finditer(pattern, tex, re.S):
+        rows = [[c.strip() for c in re.split(r"(?<!\\)&", line.rstrip().removesuffix(r"\\"))]
+                for line in m.group(4).splitlines() if line.strip() and not line.startswith(r"\multicolumn")]
+        columns = [_unescape(c) for c in m.group(3).split(" | ")]
+        out.append((_unescape(m.group(1)), _unescape(m.group(2)), columns, rows))
+    return out
+
+
+@pytest.fixture(scope="module")
+def with_sensitivity(tmp_path_factory) -> Path:
+    results = _results() | {"energy_sensitivity": _sensitivity_rows()}
+    results["energy_comparison"] = results["energy_comparison"] | {"motor_model": "param-a"}
+    tables = _tables() | {"energy_sensitivity": pd.DataFrame(_sensitivity_rows())}
+    out = write_out_dir(tmp_path_factory.mktemp("sens"), results, tables)
+    build(out, pdf=False, log=lambda s: None)
+    return out
+
+
+def test_headline_table_equals_the_sensitivity_entries(with_sensitivity):
+    tex = (with_sensitivity / "report.tex").read_text()
+    heads = [t for t in derived_tables(tex) if t[0] == "energy_headline"]
+    assert len(heads) == 2  # in the Summary and first in the energy section
+    summary, rest = tex.split(r"\tableofcontents", 1)
+    assert "energy\\_headline" in summary  # the Summary opens with it
+    section = rest.split(r"\section{Single-motor versus dual-motor energy}", 1)[1]
+    assert section.index("% derived table energy\\_headline") < section.index("% table from tables/table7")
+    entries = {(r["motor_model"], r["cycle"], r["regen"]): r["saving_pct"] for r in _sensitivity_rows()}
+    for _, source, columns, rows in heads:
+        assert source == "energy_sensitivity"
+        assert columns == ["model"] + [f"{c}|{r}" for c in CYCLES4 for r in (True, False)]
+        by_label = {row[0]: row[1:] for row in rows}
+        assert set(by_label) == {"param-a (Table 7)", latex_escape("map_b&"), "lowest", "highest"}
+        for label, model in (("param-a (Table 7)", "param-a"), (latex_escape("map_b&"), "map_b&")):
+            for col, cell in zip(columns[1:], by_label[label], strict=True):
+                cycle, regen = col.split("|")
+                got, tol = parse_number(cell)
+                assert abs(got - entries[(model, cycle, regen == "True")]) <= tol + 1e-12, (label, col, cell)
+        for col, lo, hi in zip(columns[1:], by_label["lowest"], by_label["highest"], strict=True):
+            cycle, regen = col.split("|")
+            values = [entries[(m, cycle, regen == "True")] for m in MODELS]
+            assert parse_number(lo)[0] == pytest.approx(min(values), abs=0.05)
+            assert parse_number(hi)[0] == pytest.approx(max(values), abs=0.05)
+    assert "NEDC (paper 5.0~\\%)" in tex  # the paper's saving over its cycle's columns
+    assert "the model Table 7 used, \\texttt{param-a} (results.json energy\\_comparison.motor\\_model)" in tex
+
+
+def test_sensitivity_list_becomes_a_model_by_cycle_pivot(with_sensitivity):
+    tex = (with_sensitivity / "report.tex").read_text()
+    (pivot,) = [t for t in derived_tables(tex) if t[0] == "energy_sensitivity"]
+    _, _, columns, rows = pivot
+    assert len(rows) == len(MODELS) * 2  # one row per model and regeneration setting, not one per cycle
+    assert columns == ["model"] + [f"{c}|{k}" for c in CYCLES4 for k in ("single_kwh", "dual_kwh")]
+    energy = {(r["motor_model"], r["cycle"], r["regen"]): r for r in _sensitivity_rows()}
+    for row, (model, regen) in zip(rows, [(m, r) for r in (True, False) for m in MODELS], strict=True):
+        for col, cell in zip(columns[1:], row[1:], strict=True):
+            cycle, key = col.split("|")
+            got, tol = parse_number(cell)
+            assert abs(got - energy[(model, cycle, regen)][key]) <= tol + 1e-12
+    assert r"\multicolumn{9}{l}{\textit{regeneration off}}" in tex
+
+
+def test_headline_states_the_band_under_the_motor_models():
     from report.content import headline
 
-    rows = [
-        {"motor_model": "param-pm100", "regen": True, "cycle": "NEDC", "saving_pct": -0.5},
-        {"motor_model": "param-pm100", "regen": True, "cycle": "UDDS", "saving_pct": 0.3},
-        {"motor_model": "map-pm49", "regen": False, "cycle": "NEDC", "saving_pct": 2.6},
-    ]
-    results = _results() | {"energy_sensitivity": rows}
-    text = next(h for h in headline(results) if "each motor model" in h)
-    assert r"\texttt{param-pm100} (regeneration on): NEDC $-$0.5~\%, UDDS 0.3~\%; saves on 1 of 2" in text
-    assert r"\texttt{map-pm49} (regeneration off): NEDC 2.6~\%; saves on 1 of 1" in text
+    results = _results() | {"energy_sensitivity": _sensitivity_rows()}
+    results["energy_comparison"] = results["energy_comparison"] | {"motor_model": "param-a"}
+    text = next(h for h in headline(results) if "motor models" in h)
+    assert r"Saving under the 2 motor models (Table~\ref{tab:energy-headline})" in text
+    # regeneration on, NEDC: param-a -0.46, map_b& 3.3 -> the band
+    assert r"regeneration on: NEDC $-$0.5 to 3.3~\%" in text
+    assert "(saves on every cycle under 1 of 2)" in text  # param-a loses on NEDC
+    assert r"Table 7 used \texttt{param-a} (regeneration on: NEDC $-$0.5~\%, UDDS 1.7~\%" in text
     assert "The paper reports NEDC 5.0~\\%, UDDS 7.6~\\%" in text
+
+
+def test_pareto_shows_the_ends_the_knee_and_the_named_designs(tmp_path):
+    energy = np.linspace(2.0, 3.0, 41)
+    accel = 9.0 + 0.04 / (energy - 1.98)  # a convex front: the knee is well inside
+    front = pd.DataFrame({"label": "front", "k": np.linspace(1.5, 4.0, 41), "i1": 1.8, "i0": 4.1,
+                          "energy_kwh": energy, "accel_0_100_s": accel})
+    named = pd.DataFrame({"label": ["paper optimized"], "k": [2.4], "i1": [1.8], "i0": [4.1], "energy_kwh": [2.5],
+                          "accel_0_100_s": [11.0]})
+    frame = pd.concat([front, named], ignore_index=True)
+    out = write_out_dir(tmp_path, {}, {"pareto": frame})
+    build(out, pdf=False, log=lambda s: None)
+    tex = (out / "report.tex").read_text()
+    (table,) = [t for t in derived_tables(tex) if t[0] == "pareto"]
+    _, _, columns, rows = table
+    assert [r[0] for r in rows] == ["front: least energy", "front: knee", "front: quickest", "paper optimized"]
+    for row in rows:  # every row shown is a row of the CSV
+        cells = dict(zip(columns, row, strict=False))
+        match = frame[np.isclose(frame["energy_kwh"], parse_number(cells["energy_kwh"])[0], atol=5e-4)
+                      & np.isclose(frame["accel_0_100_s"], parse_number(cells["accel_0_100_s"])[0], atol=5e-3)]
+        assert len(match) >= 1, row
+    assert parse_number(rows[0][columns.index("energy_kwh")])[0] == pytest.approx(energy.min(), abs=5e-4)
+    assert parse_number(rows[2][columns.index("accel_0_100_s")])[0] == pytest.approx(accel.min(), abs=5e-3)
+    knee = parse_number(rows[1][columns.index("energy_kwh")])[0]
+    assert energy.min() < knee < 2.3  # near the bend, not an end
+    assert "full table: tables/pareto.csv" in tex
+
+
+def _identification_inputs() -> tuple[dict, dict[str, pd.DataFrame]]:
+    models = pd.DataFrame({
+        "model": ["map-x", "map-x", "param-y", "param-y", "free", "free"],
+        "regen": [True, False, True, False, True, False], "kept": [True, False, False, True, True, False],
+        "eligible": [True, True, True, True, False, False],
+        "chosen_model": [False, False, True, True, False, False],
+        "aux_kw": [0.5, 0.4, 0.0, 0.2, 1.0, 0.9], "loss_scale": [1.2, 1.1, 2.0, 1.8, np.nan, np.nan],
+        "fit_error_pct": [3.0, 4.0, 2.5, 2.0, 6.0, 7.0], "holdout_error_pct": [6.0, 7.0, 5.0, 4.0, 9.0, 8.0],
+        "rank": [2, 2, 2, 2, 3, 3], "saving_NEDC_pct": [1.0, 0.5, 4.0, 3.5, -1.0, -2.0],
+        "saving_UDDS_pct": [2.0, 1.5, 7.0, 6.5, 0.0, 0.1], "saving_WLTC_pct": [1.5, 1.0, 5.0, 4.5, 0.2, 0.3],
+        "single_NEDC_kwh": [2.2] * 6,
+    })
+    premise = pd.DataFrame([
+        {"model": m, "at": at, "regen": True, "powertrain": pt, "motor": mo, "energy_share_low_eta_pct": e,
+         "point_share_low_eta_pct": e + 5, "cycle_efficiency_pct": 80 - e / 10, "load_rate_mean_pct": 15.0}
+        for m in ("map-x", "param-y") for at in ("fitted", "as shipped")
+        for pt, mo, e in (("single", "baseline", 40.0), ("dual", "MG1", 20.0), ("dual", "MG2", 25.0),
+                          ("dual", "all", 23.0))])
+    results = {"identification": {
+        "chosen_model": "param-y", "applied": True,
+        "targets": {"saving_pct_paper": {"NEDC": 5.0, "UDDS": 7.6, "WLTC": 6.2}},
+        "models": {
+            "map-x": {"fit_error_pct": 3.0, "holdout_error_pct": 6.0, "eligible": True},
+            "param-y": {"fit_error_pct": 2.0, "holdout_error_pct": 4.0, "eligible": True, "aux_kw": 0.2,
+                        "loss_scale": 1.8, "regen": False, "saving_pct": {"NEDC": 3.5, "UDDS": 6.5, "WLTC": 4.5}},
+            "free": {"fit_error_pct": 6.0, "holdout_error_pct": 3.0, "eligible": False},
+        }}}
+    return results, {"identification_models": models, "identification_premise": premise}
+
+
+def test_identification_section_when_its_tables_exist(tmp_path):
+    results, tables = _identification_inputs()
+    out = write_out_dir(tmp_path, results, tables)
+    build(out, pdf=False, log=lambda s: None)
+    tex = (out / "report.tex").read_text()
+    assert r"\section{Which motors? Identification from the paper's energies}" in tex
+    # which model won and why: the lowest hold-out error of the eligible models (free is lower but not eligible)
+    assert (r"the identification chose \texttt{param-y}, the lowest hold-out error of the 2 candidate models: "
+            r"4.0~\% RMS") in tex
+    assert r"(next: \texttt{map-x} 6.0~\%" in tex
+    found = {t[0]: t for t in derived_tables(tex)}
+    _, _, columns, rows = found["identification_models"]
+    kept = tables["identification_models"].query("kept").sort_values("holdout_error_pct")
+    assert [r[0] for r in rows] == ["param-y (chosen)", "map-x", "free"]  # sorted by hold-out, chosen marked
+    for row, (_, record) in zip(rows, kept.iterrows(), strict=True):
+        for col, cell in zip(columns, row, strict=False):
+            if col in ("model", "regen"):
+                continue
+            got, tol = parse_number(cell)
+            assert (np.isnan(got) and np.isnan(record[col])) or abs(got - record[col]) <= tol + 1e-12, (col, cell)
+    assert columns[:7] == ["model", "regen", "aux_kw", "loss_scale", "fit_error_pct", "holdout_error_pct", "rank"]
+    assert "single_NEDC_kwh" not in columns  # only the listed columns
+    _, _, columns, rows = found["identification_premise"]
+    assert len(rows) == 4  # (model, parameter set) rows: single beside dual pooled, not per motor
+    assert columns[1:3] == ["energy_share_low_eta_pct|single", "energy_share_low_eta_pct|dual"]
+    assert [parse_number(c)[0] for c in rows[0][1:3]] == [40.0, 23.0]
+
+
+def test_identification_section_skipped_when_absent(full):
+    out, _ = full
+    tex = (out / "report.tex").read_text()
+    assert r"\section{Which motors?" not in tex and "identification\\_models" not in tex
+
+
+def test_table2_beside_the_papers(tmp_path):
+    t2 = pd.DataFrame({
+        "component": ["MG1", "MG2", "Sun gear", "Ring gear"],
+        "mg1": ["ON", "OFF", "ON", "Locked"], "mg1_paper": ["ON", "OFF", "ON", "Locked"],
+        "mg2": ["OFF", "ON", "Locked", "ON"], "mg2_paper": ["OFF", "ON", "Locked", "ON"],
+        "dual": ["ON", "ON", "ON", "OFF"], "dual_paper": ["ON", "ON", "ON", "ON"],
+        "agrees": [True, True, True, False], "evidence": ["max |T| 68.3 N m"] * 4,
+    })
+    out = write_out_dir(tmp_path, {}, {"table2_working_status": t2})
+    build(out, pdf=False, log=lambda s: None)
+    tex = (out / "report.tex").read_text()
+    columns, rows = tex_tables(tex)["table2_working_status"]
+    assert columns == ["component", "mg1", "mg1_paper", "mg2", "mg2_paper", "dual", "dual_paper", "agrees"]
+    assert rows[3][:8] == ["Ring gear", "Locked", "Locked", "ON", "ON", "OFF", "ON", "no"]
+    assert r"\multicolumn{2}{c}{MG1 driving}" in tex and "Table~2 of the paper" in tex
+
+
+def test_efficiency_maps_drawn_at_the_page_width(full):
+    from PIL import Image
+
+    from report.figures import DPI, PAGE_WIDTH_IN
+
+    out, _ = full
+    width_px, _ = Image.open(out / "figures" / "fig3_efficiency_maps.png").size
+    assert abs(width_px - PAGE_WIDTH_IN * DPI) <= 2  # drawn at the text width: printed 1:1, fonts not shrunk
+    assert FIGURES["fig3_efficiency_maps"].width == r"\linewidth"

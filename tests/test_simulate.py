@@ -5,14 +5,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from formulations.battery import BatteryPack, CellData, default_pack, simulate_pack
+from formulations.battery import BatteryPack, CellData, simulate_pack
 from formulations.cycle import DriveCycle
 from formulations.demand import wheel_demand
-from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, make_motor
+from formulations.errors import InputError
+from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain, SingleMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
+from iotools.components import default_pack, make_motor
 from iotools.cycles import SHIPPED_CYCLES, load_cycle
 from solvers.simulate import simulate_dual, simulate_single
 
@@ -27,26 +29,58 @@ def _dual(model="param-pm100", designs=DESIGNS):
 def _books_gap(summary):
     books = (
         summary["wheel_positive_kwh"] + summary["wheel_negative_kwh"] + summary["friction_brake_kwh"]
-        + summary["transmission_loss_kwh"] + summary["motor_loss_kwh"]
+        + summary["transmission_loss_kwh"] + summary["motor_loss_kwh"] + summary["auxiliary_kwh"]
     )
     return abs(summary["terminal_energy_kwh"] - books) / max(abs(summary["terminal_energy_kwh"]), 1e-12)
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_CYCLES))
-@pytest.mark.parametrize("model", ["param-pm100", "map-pm49"])
-def test_energy_books_close_on_every_shipped_cycle(name, model):
+@pytest.mark.parametrize(("model", "aux_w"), [("param-pm100", 0.0), ("map-pm49", 0.0), ("param-pm25", 1500.0)])
+def test_energy_books_close_on_every_shipped_cycle(name, model, aux_w):
     cycle = load_cycle(name)
-    dual = simulate_dual(cycle, VEHICLE, _dual(model))
-    single = simulate_single(cycle, VEHICLE, SingleMotorPowertrain(make_motor(BASELINE_SPEC, model)))
+    vehicle = Vehicle(auxiliary_power_w=aux_w)
+    dual = simulate_dual(cycle, vehicle, _dual(model))
+    single = simulate_single(cycle, vehicle, SingleMotorPowertrain(make_motor(BASELINE_SPEC, model)))
     for result in (dual, single):
         for d in range(result.n_designs):
             s = result.summary(d)
-            # battery = wheel + motor + transmission + battery losses + friction braking (DESIGN §7)
+            # battery = wheel + motor + transmission + battery losses + friction braking + auxiliary (DESIGN §7)
             assert _books_gap(s) < 1e-9
+            assert s["auxiliary_kwh"] == pytest.approx(aux_w * cycle.duration_s / J_PER_KWH, rel=1e-12)
             chemical = float((result.pack.ocv_v[d] * result.pack.current_a[d] * result.dt_s).sum() / J_PER_KWH)
             assert chemical == pytest.approx(s["terminal_energy_kwh"] + s["battery_loss_kwh"], rel=1e-9)
             assert s["wheel_negative_kwh"] <= 0.0
             assert min(s["motor_loss_kwh"], s["transmission_loss_kwh"], s["friction_brake_kwh"]) >= 0.0
+
+
+def test_auxiliary_load_is_drawn_at_every_step_and_zero_changes_nothing():
+    cycle = load_cycle("UDDS")
+    powertrain = SingleMotorPowertrain(make_motor(BASELINE_SPEC, "param-pm25"))
+    base = simulate_single(cycle, VEHICLE, powertrain)
+    zero = simulate_single(cycle, VEHICLE, powertrain, auxiliary_power_w=0.0)
+    np.testing.assert_array_equal(base.battery_power_w, zero.battery_power_w)  # bit for bit
+    assert base.summary()["auxiliary_kwh"] == 0.0
+    aux = simulate_single(cycle, VEHICLE, powertrain, auxiliary_power_w=800.0)
+    np.testing.assert_allclose(aux.battery_power_w - base.battery_power_w, 800.0, rtol=0, atol=1e-9)
+    assert np.all(aux.battery_power_w[0, ~base.moving] >= 800.0 - 1e-9)  # standstill included
+    assert aux.energies_kwh()[0] > base.energies_kwh()[0]
+    # the vehicle's load is the default; an explicit value overrides it
+    via_vehicle = simulate_single(cycle, Vehicle(auxiliary_power_w=800.0), powertrain)
+    np.testing.assert_array_equal(via_vehicle.battery_power_w, aux.battery_power_w)
+    # an array of loads gives one row each, equal to the scalar runs
+    rows = simulate_single(cycle, VEHICLE, powertrain, auxiliary_power_w=np.array([0.0, 800.0]))
+    np.testing.assert_allclose(rows.energies_kwh(), [base.energies_kwh()[0], aux.energies_kwh()[0]], rtol=1e-12)
+    assert rows.summary(1)["auxiliary_kwh"] == pytest.approx(aux.summary()["auxiliary_kwh"])
+    # dual: one value per design
+    dual = simulate_dual(cycle, VEHICLE, _dual(), auxiliary_power_w=np.array([0.0, 500.0, 1000.0]))
+    assert [dual.summary(d)["auxiliary_kwh"] for d in range(3)] == pytest.approx(
+        [0.0, 500.0 * cycle.duration_s / J_PER_KWH, 1000.0 * cycle.duration_s / J_PER_KWH])
+    with pytest.raises(InputError):
+        simulate_single(cycle, VEHICLE, powertrain, auxiliary_power_w=-1.0)
+    with pytest.raises(InputError):
+        simulate_dual(cycle, VEHICLE, _dual(), auxiliary_power_w=np.array([1.0, 2.0]))
+    with pytest.raises(InputError):
+        Vehicle(auxiliary_power_w=float("nan"))
 
 
 def test_real_road_stand_ins_close_the_books():

@@ -17,8 +17,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
-from formulations.motor import MG1_SPEC, MG2_SPEC, make_motor
+from formulations.motor import MG1_SPEC, MG2_SPEC
 from formulations.programs.split_problem import build_split_problem
+from iotools.components import make_motor
 from solvers.split import golden_section, park_idle_sun, solve_split, solve_split_grid
 
 MODELS = {m: (make_motor(MG1_SPEC, m), make_motor(MG2_SPEC, m)) for m in ("param-pm100", "param-pm25", "map-pm25")}
@@ -34,7 +35,7 @@ def _random_problem(model, seed, n):
 
 
 def _loss_by_hand(problem, design, omega_1):
-    """Total loss at ω1 (n, m): T1 = T_c/(1+k), T2 = k·T_c/(i1·(1+k)) (eq. 6), ω2 from eq. (5)."""
+    """Total loss at ω1 (n, m): T1 = T_c/(1+k), T2 = k·T_c/(i1·(1+k)) by eq. (6), ω2 from eq. (5)."""
     k, i1, omega_c, torque_c = (a[:, None] for a in design)
     t1, t2 = torque_c / (1 + k), k * torque_c / (i1 * (1 + k))
     omega_2 = (i1 / k) * ((1 + k) * omega_c - omega_1)
@@ -156,7 +157,7 @@ def test_park_idle_sun_semantics():
 
 
 def test_idle_coupling_costs_nothing_anywhere():
-    # why parking is free: T_c = 0 gives T1 = T2 = 0 (eq. 6), and motors with zero torque draw nothing
+    # why parking is free: T_c = 0 gives T1 = T2 = 0 by eq. (6), and motors with zero torque draw nothing
     mg1, mg2 = MODELS["param-pm100"]
     problem = build_split_problem(mg1, mg2, 2.4, 1.8, np.array([50.0, 200.0]), np.zeros(2))
     grid = _dense(problem, 101)

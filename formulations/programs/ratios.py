@@ -1,48 +1,19 @@
-"""Transmission design (k, i1, i0) as a CasADi NLP solved by IPOPT: the gradient-based cross-check of
-the PSO (section 3.3.2).
+"""Transmission design (k, i1, i0) as a CasADi NLP for IPOPT: the gradient-based cross-check of the
+PSO (section 3.3.2), on a fixed mode schedule.
 
 Program (:func:`build_ratio_program`; ``print(program)`` shows it)::
 
     min   Σ_cycles Σ_t dt_t·(P_MG1,t + P_MG2,t) / 3.6e6              [kWh, DC bus; eq. (17) with the loss model]
     over  X = [k, i1, i0] (eq. (16)); per speed-coupling step the split x1 = ω_MG1/ω_b1 (and epigraph s1, s2 of
           |x1|, |x2|); per regenerating step the regenerated share β ∈ [0, 1] of the braking torque
-    s.t.  (19)-(21): transmission.constraint_values(k, i1, i0) ≤ −margin   (one definition with the PSO)
-          1.5 ≤ k ≤ 4 (K_BOUNDS); i1, i0 within the PSO's search box (solvers.objective.search_box)
+    s.t.  eqs. (19)–(21): transmission.constraint_values(k, i1, i0) ≤ −margin   (one definition with the PSO)
+          1.5 ≤ k ≤ 4 (K_BOUNDS); i1, i0 within the PSO's search box (formulations.transmission.search_box)
           each active motor within its envelope at every step: motor.envelope_constraint_values ≤ 0
           s1 ≥ ±x1, s2 ≥ ±x2 (exact |x|, as in formulations.programs.split)
 
-Physics from the one definition of each piece: carrier torque :func:`planetary.carrier_torque_nm`
-(it is ∝ 1/i0, so ``carrier_torque_nm(T_w, 1, η_t)/i0``), modes :func:`planetary.mg1_mode`,
-:func:`planetary.mg2_mode`, :func:`planetary.coupling_torques`, eq. (5)
-:func:`planetary.coupling_mg2_speed`, the loss ``ParametricMotor.speed_polynomial`` +
-:func:`motor.evaluate_polynomial` (smooth: the signs of ω and T are known per step in single modes;
-in speed coupling |ω| goes through the epigraph variables).
-
-Held fixed: the **mode schedule** — the rule-based strategy's modes on each cycle at a reference
-design (default: the paper's primary 2.6, 1.9, 3.7) — so the program is smooth. Modelling choices
-that differ from the simulator, stated so the two energies are read correctly:
-
-* braking: the simulator regenerates as much as the envelope allows (and not at all where that
-  draws power); here each regenerating step of the reference (one that returned energy) regenerates
-  a share β chosen by the optimiser (≤ what the envelope allows), the rest by friction; braking steps
-  the reference left to friction stay at zero;
-* steps where the reference misses the trace are dropped (counted in ``dropped_steps``);
-* at β → 0 the polynomial keeps its spin loss, while the simulator switches the motor off.
-
-A property of the problem that the NLP makes visible: with the final drive, eqs. (1)–(6) depend on
-(k, i1, i0) only through the MG1-mode ratio ``R1 = i0·(1+k)`` and the MG2-mode ratio
-``R2 = i0·i1·(1+k)/k`` (T_MG1 = T_c·i0/R1, T_MG2 = T_c·i0/R2 and eq. (5) reads
-``ω_MG2 = (R2/R1)·(R1·ω_wheel − ω_MG1)``), and so do (19)-(21). The optimum is therefore a curve in
-(k, i1, i0), not a point: starts end at different (k, i1, i0) with the same two ratios and the same
-energy (``StartResult.total_ratios``), and k itself is not identified by the energy.
-
-So the NLP's objective is a model of the simulated energy, not the same number; every design is
-therefore **re-simulated** with :func:`solvers.simulate.simulate_dual` and the rule-based strategy,
-and both figures are reported. Starts are deterministic: the reference design plus a Latin
-hypercube (``scipy.stats.qmc``, seeded) over k, i1 and the MG1-mode ratio ``i0·(1+k)`` within the
-(19)-(20) interval. Every start's status is reported; failed or infeasible starts are kept in the
-result, not hidden, and the best design is the lowest NLP objective among the converged, feasible
-starts.
+The mode schedule (the rule-based strategy's modes at a reference design) is an input, so the program
+is smooth. Building the schedule, the multi-start solve and the re-simulation of every answer are in
+:mod:`solvers.ratios`.
 """
 
 from __future__ import annotations
@@ -76,14 +47,34 @@ from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 
 DEFAULT_CYCLES = ("NEDC", "UDDS")
-CONSTRAINT_MARGIN = 1e-7  # (19)-(21) imposed as g ≤ −margin so that IPOPT's answer passes is_feasible exactly
+CONSTRAINT_MARGIN = 1e-7  # eqs. (19)–(21) imposed as g ≤ −margin so that IPOPT's answer passes is_feasible exactly
 IPOPT_DEFAULTS = {"tol": 1e-9, "max_iter": 500, "print_level": 0, "sb": "yes", "bound_relax_factor": 0.0,
                   "mu_strategy": "adaptive"}
 
 
 @dataclass(frozen=True)
 class RatioSteps:
-    """The active steps of all cycles, concatenated (numpy)."""
+    """The active steps of the reference schedule on all cycles, concatenated; arrays of shape (n,).
+
+    Attributes
+    ----------
+    cycle_index : ndarray of int
+        Index of each step's cycle in the program's cycle list.
+    dt_s : ndarray
+        Step length, s.
+    wheel_omega_rad_s : ndarray
+        Wheel speed, rad/s.
+    torque_per_i0 : ndarray
+        Carrier torque × i0, N·m: ``carrier_torque_nm(T_w, 1, η_t)`` (the carrier torque is it / i0).
+    mode : ndarray of int
+        The reference's mode at the step (``MODE_MG1``, ``MODE_MG2`` or ``MODE_DUAL``).
+    regen : ndarray of bool
+        Regenerating steps, where the regenerated share β is a decision variable.
+    dropped : dict
+        Cycle name -> number of driving steps left out because the reference misses the trace there.
+    reference_miss : dict
+        Cycle name -> the reference's trace misses, bool, shape (n_steps,) of that cycle.
+    """
 
     cycle_index: np.ndarray
     dt_s: np.ndarray
@@ -97,7 +88,40 @@ class RatioSteps:
 
 @dataclass
 class RatioProgram:
-    """The built NLP (see the module notes). ``layout`` maps variable groups to slices of ``x``."""
+    """The built transmission-design NLP (see the module notes); ``print`` it to read it.
+
+    Attributes
+    ----------
+    nlp : dict
+        The CasADi NLP: ``x``, ``f`` (kWh) and ``g``.
+    solver : casadi.Function
+        The IPOPT solver built from ``nlp``.
+    lbx, ubx : ndarray
+        Bounds of ``x``.
+    lbg, ubg : ndarray
+        Bounds of ``g``.
+    layout : dict
+        Variable group (``design``, ``x1``, ``s1``, ``s2``, ``beta``) -> slice of ``x``.
+    steps : RatioSteps
+        The steps of the fixed mode schedule.
+    cycles : list of DriveCycle
+        The cycles of the objective.
+    vehicle : Vehicle
+        The car.
+    powertrain_motors : tuple
+        ``(mg1, mg2)``, the parametric motor models.
+    reference : PlanetaryDesign
+        The design whose rule-based schedule fixes the modes.
+    strategy : RuleBasedStrategy
+        The strategy of that schedule (and of the re-simulations).
+    counts : dict
+        Number of MG1, MG2, speed-coupling and regenerating steps, and of design-independent
+        envelope rows (``mg1``, ``mg2``, ``dual``, ``regen``, ``constant_rows``).
+    ipopt_options : dict
+        The IPOPT options the solver was built with.
+    objective_fn : casadi.Function
+        The objective ``f(x)``, kWh.
+    """
 
     nlp: dict
     solver: casadi.Function
@@ -171,8 +195,42 @@ def build_ratio_program(
     -------
     RatioProgram
         The CasADi NLP with its IPOPT solver, bounds and variable layout.
+
+    Raises
+    ------
+    InputError
+        For non-parametric motor models, or when the reference schedule violates a motor limit at
+        rows that do not depend on the design.
+
+    Notes
+    -----
+    Physics from the one definition of each piece: carrier torque
+    :func:`formulations.planetary.carrier_torque_nm` (it is ∝ 1/i0, so ``carrier_torque_nm(T_w, 1, η_t)/i0``),
+    modes :func:`~formulations.planetary.mg1_mode`, :func:`~formulations.planetary.mg2_mode` and eq. (6)
+    :func:`~formulations.planetary.coupling_torques`, eq. (5) :func:`~formulations.planetary.coupling_mg2_speed`,
+    the loss ``ParametricMotor.speed_polynomial`` + :func:`formulations.motor.evaluate_polynomial`
+    (smooth: the signs of ω and T are known per step in single modes; in speed coupling ``|ω|`` goes
+    through the epigraph variables).
+
+    Modelling choices that differ from the simulator, stated so the two energies are read correctly:
+
+    * braking: the simulator regenerates as much as the envelope allows (and not at all where that
+      draws power); here each regenerating step of the reference (one that returned energy)
+      regenerates a share β chosen by the optimiser (≤ what the envelope allows), the rest by
+      friction; braking steps the reference left to friction stay at zero;
+    * steps where the reference misses the trace are dropped (counted in ``RatioSteps.dropped``);
+    * at β → 0 the polynomial keeps its spin loss, while the simulator switches the motor off.
+
+    The NLP's objective is therefore a model of the simulated energy, not the same number.
+
+    A property of the problem that the NLP makes visible: with the final drive, eqs. (1)–(6) depend on
+    (k, i1, i0) only through the MG1-mode ratio ``R1 = i0·(1+k)`` and the MG2-mode ratio
+    ``R2 = i0·i1·(1+k)/k`` (``T_MG1 = T_c·i0/R1``, ``T_MG2 = T_c·i0/R2`` and eq. (5) reads
+    ``ω_MG2 = (R2/R1)·(R1·ω_wheel − ω_MG1)``), and so do eqs. (19)–(21). The optimum is therefore a
+    curve in (k, i1, i0), not a point: starts end at different (k, i1, i0) with the same two ratios
+    and the same energy (``StartResult.total_ratios``), and k itself is not identified by the energy.
     """
-    if not (mg1.convex and mg2.convex and hasattr(mg1, "speed_polynomial") and hasattr(mg2, "speed_polynomial")):
+    if not (mg1.convex and mg2.convex):
         raise InputError("ratio NLP: needs the smooth parametric loss model (param-*) for both motors")
     st = steps
     n = st.dt_s.size
@@ -230,7 +288,7 @@ def build_ratio_program(
             raise InputError(f"ratio NLP: the reference schedule violates a motor limit at {np.sum(values > 1e-9)} "
                              "design-independent rows")
     g_env = g_env[rows.tolist()] if len(rows) else casadi.SX(0, 1)
-    g_design = constraint_values(k, i1, i0, vehicle, mg1.spec, mg2.spec)  # (19)-(21)
+    g_design = constraint_values(k, i1, i0, vehicle, mg1.spec, mg2.spec)  # eqs. (19)–(21)
     g_epi = casadi.vertcat(*epigraph) if epigraph else casadi.SX(0, 1)
     g = casadi.vertcat(g_design, g_env, g_epi)
     n_design, n_env, n_epi = 3, g_env.numel(), g_epi.numel()

@@ -18,8 +18,34 @@ N_MODES = len(MODE_NAMES)
 
 
 def shift_lp(costs_kwh: np.ndarray, allowed: np.ndarray, shift_budget: float) -> tuple[cp.Problem, dict]:
-    """The time-sharing LP over one cycle: ``min Σ c·λ`` s.t. ``λ[t] ∈ Δ³``, ``λ = 0`` on excluded
-    modes, ``½·Σ_t ‖λ[t] − λ[t−1]‖₁ ≤ shift_budget``. Returns the problem and its variables/constraints."""
+    """The time-sharing LP of one design over one cycle (CVXPY).
+
+    ``min Σ_t Σ_m c[t, m]·λ[t, m]`` s.t. ``λ[t] ∈ Δ³``, ``λ = 0`` on excluded modes and
+    ``½·Σ_t ‖λ[t] − λ[t−1]‖₁ ≤ shift_budget`` (the ℓ1 norms through the epigraph variable ``jump``).
+
+    Parameters
+    ----------
+    costs_kwh : ndarray
+        Cost of each mode at each step, kWh, shape (n_steps, 3), modes in the order of ``MODE_NAMES``;
+        entries of excluded modes are ignored.
+    allowed : ndarray of bool
+        Modes that can deliver each step, shape (n_steps, 3); every step needs one.
+    shift_budget : float
+        Bound ``N`` on the relaxed number of mode changes.
+
+    Returns
+    -------
+    problem : cvxpy.Problem
+        The LP (objective in kWh).
+    parts : dict
+        ``lambda`` (the time shares, (n_steps, 3)), ``jump`` ((n_steps − 1, 3)) and ``budget`` (the
+        shift-budget constraint, whose dual value is the multiplier μ, kWh per shift).
+
+    Raises
+    ------
+    InputError
+        On mismatched shapes or a step with no allowed mode.
+    """
     n_steps = costs_kwh.shape[0]
     if costs_kwh.shape != (n_steps, N_MODES) or allowed.shape != costs_kwh.shape:
         raise InputError(f"shift LP: costs and allowed modes must be (n_steps, {N_MODES})")

@@ -1,59 +1,18 @@
-"""Eq. (26), the speed split in speed coupling, as explicit optimisation programs over a whole batch.
+"""Eq. (26), the speed split in speed coupling, as explicit convex programs over a batch of steps.
 
-For every speed-coupling step ``i`` of a batch (a :class:`solvers.split.SplitProblem`: all dual-mode
-steps of a cycle, of any number of designs) the torques are fixed by eq. (6), so eq. (26)
+At every step ``i`` of a :class:`~formulations.programs.split_problem.SplitProblem` the torques are
+fixed by eq. (6), so eq. (26) is, separably over the steps (``T1·ω1 + T2·ω2 = T_c·ω_c`` whatever the split)::
 
     min over ω_MG1,i in [lo_i, hi_i]  of  P_loss,1(ω_MG1,i; T_MG1,i) + P_loss,2(ω_MG2,i; T_MG2,i),
     ω_MG2,i = (i1/k)·((1+k)·ω_c,i − ω_MG1,i)                                      (eq. (5))
 
-is separable: a program holds many steps at once, its objective the sum of the steps' losses (the
-mechanical part T1·ω1 + T2·ω2 = T_c·ω_c does not depend on the split). Two programs:
-
-* **CasADi / IPOPT** (:func:`build_casadi_program`, :func:`solve_casadi`): an NLP over the
-  stacked vector ``(x1, s1, s2)`` of all steps. ``|ω|`` is handled exactly, not smoothed: the loss
-  is a polynomial in ``|ω|`` with non-negative coefficients, hence increasing in ``|ω|``, so the
-  epigraph variables ``s ≥ x, s ≥ −x`` equal ``|x|`` at the optimum and the program is a smooth
-  convex NLP (convex objective, linear constraints) with the same optimum as eq. (26) — no ε error
-  bound is needed, and intervals that straddle 0 need no special case.
-* **CVXPY / Clarabel** (:func:`build_cvxpy_program`, :func:`solve_cvxpy`): the same convex program
-  written with ``cp.abs`` (DCP: a non-negative combination of ``|x|, x², |x|³``), parametrised for
-  DPP (per-step loss coefficients, bounds and the affine map of eq. (5) are ``cp.Parameter``), so a
-  re-solve for a new design or cycle re-uses the canonicalisation (see "Batches" below).
-
-Both build the loss from the one definition in :mod:`formulations.motor`: the per-step coefficients
-come from ``ParametricMotor.speed_polynomial`` (torque-dependent, so they are numeric parameters of
-the program) and the objective is :func:`formulations.motor.evaluate_polynomial` applied to the
-program's own ``|x|``; ω_MG2 comes from :func:`formulations.planetary.coupling_mg2_speed`.
-
-Scaling (DESIGN §3): the decision variables are speeds divided by each motor's corner speed
-(``x = ω/ω_b``) and the objective is in kW, i.e. the coefficients of the same polynomial after the
-change of variable ``|ω| = ω_b·|x|`` (:func:`scaled_polynomial`); with rad/s and W Clarabel returns
-``optimal_inaccurate`` on a UDDS-sized batch.
-
-Batches. The CasADi NLP holds all steps at once, padded to a power of two (≥ 32) with trivial
-steps (``x ∈ [−1, 1]``, loss ``|x|``, optimum 0) so that it is built once per padded size and
-cached. The CVXPY program is built once for :data:`CVXPY_BLOCK` (128) steps and the batch goes
-through it a block at a time (the last block padded), each block a DPP re-solve with new parameter
-values — eq. (26) is separable, so blocking changes no optimum. Why not one CVXPY program over all
-steps: CVXPY's DPP canonicalisation stores the problem data as a tensor over (constraint rows ×
-variables) × parameter entries and re-orders it for the conic solver, which costs time quadratic
-in the number of steps per program (measured here: 0.08 s for 128 steps, 1.3 s for 512, 17-40 s
-for 2048), while Clarabel's solve is linear (≈ 50 µs per step). Infeasible steps of the problem are
-padded the same way and come back NaN (``finish``).
-
-Every solve is checked, per step, whatever the solver's status: :func:`certified_gap_w` bounds how
-far the returned split's loss lies above the true minimum (the loss is convex in ω_MG1, so samples
-around the answer give a piecewise-linear lower bound of the minimum, :func:`convex_lower_bound`);
-a step whose gap exceeds ``CERT_ATOL_W + CERT_RTOL·loss`` (1 mW + 1e-7 of the loss), or whose
-program did not report ``optimal`` (CVXPY), is reported by index in a ``warnings.warn`` and falls
-back to a fallback solver — ``solvers.split.solve_split`` passes the grid reference; without one the
-steps raise :class:`SplitNotConverged`; an unconverged number is never
-returned. Only parametric (convex, polynomial) motor models are accepted; a map model raises
-:class:`~formulations.errors.InputError` (use ``split="grid"``).
-
-Build functions return printable program objects (``print(program)``); solve functions take a
-program and a problem (python-control style). :func:`solve` is what ``solvers.split.solve_split``
-dispatches to.
+This module builds, from arrays only, the CasADi NLP for IPOPT (:func:`build_casadi_program`) and the
+CVXPY DPP program for Clarabel (:func:`build_cvxpy_program`), both printable (``print(program)``), and the
+scaled parameter values of a batch (:func:`program_data`: speeds over each motor's corner speed, power in
+kW). The loss is the one of :mod:`formulations.motor` (the model's ``speed_polynomial`` evaluated by
+:func:`formulations.motor.evaluate_polynomial`) and ω_MG2 comes from
+:func:`formulations.planetary.coupling_mg2_speed`. Only convex motor models (``motor.convex``: polynomial
+loss) are accepted. Solving the programs and certifying every step is :mod:`solvers.split_programs`.
 """
 
 from __future__ import annotations
@@ -66,37 +25,89 @@ import cvxpy as cp
 import numpy as np
 
 from formulations.errors import InputError
-from formulations.motor import MotorModel, ParametricMotor, evaluate_polynomial
+from formulations.motor import MotorModel, evaluate_polynomial
 from formulations.planetary import coupling_mg2_speed
 from formulations.programs.split_problem import SplitProblem
 from formulations.units import W_PER_KW
 
 METHODS = ("casadi", "cvxpy")
 MIN_BATCH = 32
-CVXPY_BLOCK = 128  # steps per CVXPY program (see the module notes: DPP canonicalisation cost)
+CVXPY_BLOCK = 128  # steps per CVXPY program (see build_cvxpy_program's notes: DPP canonicalisation cost)
 
 
 # --------------------------------------------------------------------------- shared pieces
 def check_parametric(problem: SplitProblem) -> None:
-    """Raise :class:`InputError` unless both motors are parametric (polynomial, convex) models."""
+    """Raise :class:`InputError` unless both motor models are convex (``motor.convex``: polynomial loss).
+
+    Parameters
+    ----------
+    problem : SplitProblem
+        The batch whose ``mg1`` and ``mg2`` are checked.
+
+    Raises
+    ------
+    InputError
+        When a motor is a map (non-convex) model; use ``split="grid"`` for those.
+    """
     for name, motor in (("MG1", problem.mg1), ("MG2", problem.mg2)):
-        if not isinstance(motor, ParametricMotor):
+        if not motor.convex:
             raise InputError(
                 f"split programs (casadi/cvxpy) need a parametric convex loss model; {name} is "
                 f"{getattr(motor, 'model_name', type(motor).__name__)!r} — use split='grid' for map models"
             )
 
 
-def scaled_polynomial(motor: ParametricMotor, torque_nm, speed_scale_rad_s: float, power_scale_w: float = W_PER_KW):
-    """Coefficients of the motor's loss polynomial in ``x = |ω|/speed_scale`` and in units of
-    ``power_scale`` (kW by default): the change of variable ``|ω| = speed_scale·x`` applied to
-    ``motor.speed_polynomial(torque_nm)`` — the same loss, not a new model. Returns (b0, b1, b2, b3)."""
+def scaled_polynomial(motor: MotorModel, torque_nm, speed_scale_rad_s: float, power_scale_w: float = W_PER_KW):
+    """Coefficients of the motor's loss polynomial in ``x = |ω|/speed_scale``, in units of ``power_scale``.
+
+    The change of variable ``|ω| = speed_scale·x`` applied to ``motor.speed_polynomial(torque_nm)``:
+    the same loss, not a new model.
+
+    Parameters
+    ----------
+    motor : MotorModel
+        A convex motor model (``motor.convex``) whose loss polynomial is scaled.
+    torque_nm : float or ndarray
+        Motor torque, N·m, shape (n,) (one per step) or scalar.
+    speed_scale_rad_s : float
+        Speed unit of ``x``, rad/s (the programs use the motor's corner speed).
+    power_scale_w : float
+        Power unit of the result, W (default 1000: kW).
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(b0, b1, b2, b3)`` with ``P_loss/power_scale = b0 + b1·x + b2·x² + b3·x³``; ``b0``, ``b1``
+        have the shape of ``torque_nm``, ``b2``, ``b3`` are 0-d (torque-independent).
+
+    Notes
+    -----
+    Scaling (DESIGN §3): the programs' variables are speeds over each motor's corner speed
+    (``x = ω/ω_b``) and their objective is in kW, so that every coefficient is O(1); with rad/s and W
+    Clarabel returns ``optimal_inaccurate`` on a UDDS-sized batch.
+    """
     a = motor.speed_polynomial(torque_nm)
     return tuple(np.asarray(a_j, dtype=float) * speed_scale_rad_s**j / power_scale_w for j, a_j in enumerate(a))
 
 
 def padded_size(n: int) -> int:
-    """Batch size a program is built for: the next power of two, at least :data:`MIN_BATCH`."""
+    """Batch size a program is built for: the next power of two, at least :data:`MIN_BATCH`.
+
+    Parameters
+    ----------
+    n : int
+        Number of steps of the problem.
+
+    Returns
+    -------
+    int
+        The smallest power of two ≥ ``n``, and at least :data:`MIN_BATCH` (32).
+
+    Notes
+    -----
+    The CasADi NLP holds all steps at once; padding the batch to a power of two with trivial steps
+    (``x ∈ [−1, 1]``, loss ``|x|``, optimum 0) means it is built once per padded size and cached.
+    """
     return max(MIN_BATCH, 1 << max(0, int(n - 1).bit_length()))
 
 
@@ -104,8 +115,31 @@ def padded_size(n: int) -> int:
 class ProgramData:
     """Numeric parameter values of one padded batch (scaled: speeds / corner speed, power in kW).
 
-    ``active`` marks the problem's feasible steps (the first ``n`` slots); all other slots are
-    trivial padding (``x ∈ [−1, 1]``, loss ``|x|``)."""
+    All per-step arrays have shape (size,); the first ``n`` slots are the problem's steps, the
+    others trivial padding (``x ∈ [−1, 1]``, loss ``|x|``), as are the problem's infeasible steps.
+
+    Attributes
+    ----------
+    n : int
+        Number of steps of the problem.
+    size : int
+        Number of slots of the program (≥ ``n``).
+    active : ndarray of bool
+        The problem's feasible steps (False on padding).
+    lo, hi : ndarray
+        Bounds of ``x1 = ω_MG1/ω_b1``, dimensionless.
+    b1, b2 : tuple
+        ``(b0, b1, b2, b3)`` of MG1's (``b1``) and MG2's (``b2``) scaled loss polynomial, kW
+        (:func:`scaled_polynomial`); b0, b1 per step (size,), b2, b3 scalars.
+    k, i1 : ndarray
+        Planetary characteristic parameter and fixed-gear ratio of each step's design.
+    omega_c : ndarray
+        Carrier speed, rad/s.
+    x2_offset, x2_slope : ndarray
+        Eq. (5) in scaled speeds: ``x2 = x2_offset + x2_slope·x1``.
+    scale1_rad_s, scale2_rad_s : float
+        Corner speeds ω_b1, ω_b2 of MG1 and MG2, rad/s (the speed units of ``x1``, ``x2``).
+    """
 
     n: int
     size: int
@@ -124,7 +158,26 @@ class ProgramData:
 
 
 def program_data(problem: SplitProblem, size: int | None = None) -> ProgramData:
-    """Scaled parameter values of ``problem`` padded to ``size`` (default :func:`padded_size`)."""
+    """Scaled parameter values of ``problem`` padded to ``size`` (default :func:`padded_size`).
+
+    Parameters
+    ----------
+    problem : SplitProblem
+        The batch of speed-coupling steps (parametric motor models only).
+    size : int, optional
+        Number of program slots, ≥ ``problem.size`` (default :func:`padded_size` of it).
+
+    Returns
+    -------
+    ProgramData
+        The parameter values; infeasible steps are padded like the extra slots (trivial, optimum 0)
+        and come back NaN from :func:`formulations.programs.split_problem.finish`.
+
+    Raises
+    ------
+    InputError
+        For a map motor model, or when the steps do not fit ``size``.
+    """
     check_parametric(problem)
     n = problem.size
     size = padded_size(n) if size is None else int(size)
@@ -158,9 +211,23 @@ IPOPT_DEFAULTS = {"tol": 1e-10, "acceptable_tol": 1e-8, "max_iter": 200, "print_
 
 @dataclass(frozen=True)
 class CasadiSplitProgram:
-    """The eq. (26) NLP for ``size`` steps: decision ``x = [x1; s1; s2]`` (scaled ω_MG1 and the
-    epigraph variables of |x1|, |x2|), parameter vector ``p`` (per-step b0, b1 of both motors, k,
-    i1, ω_c; scalar b2, b3 of both motors and the two corner speeds), constraints ``g ≥ 0``."""
+    """The eq. (26) NLP for ``size`` steps (CasADi, solved by IPOPT); ``print`` it to read it.
+
+    Decision ``x = [x1; s1; s2]`` (scaled ω_MG1 and the epigraph variables of ``|x1|``, ``|x2|``),
+    parameter vector ``p`` (per-step b0, b1 of both motors, k, i1, ω_c; scalar b2, b3 of both motors
+    and the two corner speeds), constraints ``g ≥ 0``.
+
+    Attributes
+    ----------
+    size : int
+        Number of steps (slots) of the program.
+    nlp : dict
+        The CasADi NLP: ``x``, ``p``, ``f`` (objective, kW) and ``g``.
+    solver : casadi.Function
+        The IPOPT solver built from ``nlp``.
+    ipopt_options : dict
+        The IPOPT options it was built with.
+    """
 
     size: int
     nlp: dict
@@ -168,6 +235,18 @@ class CasadiSplitProgram:
     ipopt_options: dict
 
     def parameter_vector(self, d: ProgramData) -> np.ndarray:
+        """The numeric parameter vector ``p`` of the NLP for one batch.
+
+        Parameters
+        ----------
+        d : ProgramData
+            Scaled parameter values padded to ``self.size`` (:func:`program_data`).
+
+        Returns
+        -------
+        ndarray
+            ``p``, shape (7·size + 6,), in the order of the NLP's parameters.
+        """
         return np.concatenate([d.b1[0], d.b1[1], d.b2[0], d.b2[1], d.k, d.i1, d.omega_c,
                                [d.b1[2], d.b1[3], d.b2[2], d.b2[3], d.scale1_rad_s, d.scale2_rad_s]])
 
@@ -208,8 +287,28 @@ def _casadi_program_cached(size: int, options: tuple) -> CasadiSplitProgram:
 
 
 def build_casadi_program(size: int, **ipopt_options) -> CasadiSplitProgram:
-    """The eq. (26) NLP for a batch of ``size`` steps (use :func:`padded_size`); cached per size and
-    options. ``ipopt_options`` override :data:`IPOPT_DEFAULTS`."""
+    """The eq. (26) NLP for a batch of ``size`` steps; cached per size and options.
+
+    Parameters
+    ----------
+    size : int
+        Number of steps (use :func:`padded_size`), ≥ 1.
+    **ipopt_options
+        IPOPT options overriding :data:`IPOPT_DEFAULTS`.
+
+    Returns
+    -------
+    CasadiSplitProgram
+        The NLP and its IPOPT solver.
+
+    Notes
+    -----
+    An NLP over the stacked vector ``(x1, s1, s2)`` of all steps. ``|ω|`` is handled exactly, not
+    smoothed: the loss is a polynomial in ``|ω|`` with non-negative coefficients, hence increasing in
+    ``|ω|``, so the epigraph variables ``s ≥ x, s ≥ −x`` equal ``|x|`` at the optimum and the program
+    is a smooth convex NLP (convex objective, linear constraints) with the same optimum as eq. (26):
+    no ε error bound is needed, and intervals that straddle 0 need no special case.
+    """
     if size < 1:
         raise InputError(f"split program: batch size must be ≥ 1, got {size}")
     options = {**IPOPT_DEFAULTS, **ipopt_options}
@@ -232,8 +331,20 @@ class _Elementwise:
 
 @dataclass(frozen=True)
 class CvxpySplitProgram:
-    """The eq. (26) convex program for ``size`` steps (DPP): variable ``x1`` (ω_MG1/ω_b1) and the
-    parameters in ``params``; ``problem`` is the :class:`cvxpy.Problem` (print it)."""
+    """The eq. (26) convex program for ``size`` steps (CVXPY, DPP); ``print`` it to read it.
+
+    Attributes
+    ----------
+    size : int
+        Number of steps (slots) of the program.
+    problem : cvxpy.Problem
+        The program; objective in kW.
+    x1 : cvxpy.Variable
+        Scaled MG1 speed ``ω_MG1/ω_b1``, shape (size,).
+    params : dict
+        The ``cp.Parameter`` objects by name: ``lo``, ``hi``, ``x2_offset``, ``x2_slope`` and
+        ``b0_m`` … ``b3_m`` for m = 1, 2.
+    """
 
     size: int
     problem: cp.Problem
@@ -241,6 +352,13 @@ class CvxpySplitProgram:
     params: dict
 
     def set_parameters(self, d: ProgramData) -> None:
+        """Set the program's parameter values to one batch (a DPP re-solve follows).
+
+        Parameters
+        ----------
+        d : ProgramData
+            Scaled parameter values padded to ``self.size`` (:func:`program_data`).
+        """
         values = {"lo": d.lo, "hi": d.hi, "x2_offset": d.x2_offset, "x2_slope": d.x2_slope,
                   "b0_1": d.b1[0], "b1_1": d.b1[1], "b2_1": d.b1[2], "b3_1": d.b1[3],
                   "b0_2": d.b2[0], "b1_2": d.b2[1], "b2_2": d.b2[2], "b3_2": d.b2[3]}
@@ -278,7 +396,30 @@ def _cvxpy_program_cached(size: int) -> CvxpySplitProgram:
 
 
 def build_cvxpy_program(size: int = CVXPY_BLOCK) -> CvxpySplitProgram:
-    """The eq. (26) convex program for ``size`` steps (default :data:`CVXPY_BLOCK`), cached per size."""
+    """The eq. (26) convex program for ``size`` steps, cached per size.
+
+    Parameters
+    ----------
+    size : int
+        Number of steps per program, ≥ 1 (default :data:`CVXPY_BLOCK`, 128).
+
+    Returns
+    -------
+    CvxpySplitProgram
+        The DPP program and its parameters.
+
+    Notes
+    -----
+    The same convex program as the CasADi NLP, written with ``cp.abs`` (DCP: a non-negative
+    combination of ``|x|, x², |x|³``) and parametrised for DPP (per-step loss coefficients, bounds and
+    the affine map of eq. (5) are ``cp.Parameter``), so a re-solve for a new design or cycle re-uses
+    the canonicalisation. A batch goes through the program a block of ``size`` steps at a time (the
+    last block padded), each block a DPP re-solve with new parameter values; eq. (26) is separable,
+    so blocking changes no optimum. One program over all steps would be slower: CVXPY's DPP
+    canonicalisation stores the problem data as a tensor over (constraint rows × variables) ×
+    parameter entries and re-orders it for the conic solver, at a cost quadratic in the number of
+    steps per program, while Clarabel's solve is linear in it.
+    """
     if size < 1:
         raise InputError(f"split program: batch size must be ≥ 1, got {size}")
     return _cvxpy_program_cached(int(size))
@@ -291,5 +432,16 @@ def clear_program_caches() -> None:
 
 
 def motors_supported(mg1: MotorModel, mg2: MotorModel) -> bool:
-    """True when both motor models can be used by the split programs (parametric loss)."""
-    return isinstance(mg1, ParametricMotor) and isinstance(mg2, ParametricMotor)
+    """Whether both motor models can be used by the split programs (parametric loss).
+
+    Parameters
+    ----------
+    mg1, mg2 : MotorModel
+        The two motor models.
+
+    Returns
+    -------
+    bool
+        True when both are convex (:attr:`formulations.motor.MotorModel.convex`: polynomial loss).
+    """
+    return mg1.convex and mg2.convex

@@ -1,0 +1,380 @@
+"""Implementable (causal) energy-management policies of the dual-motor powertrain: parameters and decision
+rules, as pure functions of arrays (the per-interval mode costs come from :mod:`solvers.policies`).
+
+A policy decides, at each interval k of the backward model, the mode (MG1 alone, MG2 alone, speed coupling)
+and in speed coupling the split ω_MG1 of eq. (26). *Causal* means: the decision at interval k uses only that
+interval's own demand (the backward model's v_k, v_{k+1}, hence its wheel torque and speed) and what
+happened before k (the state the powertrain is in). Three policies are strategies by name
+(:data:`POLICY_NAMES`), usable wherever the rule is (``studies.evaluate --strategy NAME``, the studies, the
+PSO objective :class:`solvers.policies.PolicyObjective`):
+
+``rule``
+    The rule of Fig. 4 as configured (:class:`formulations.strategy.RuleBasedStrategy`: 30 / 75 km/h, 2 km/h
+    hysteresis).
+``rule-tuned``
+    The same rule with its two thresholds and its hysteresis band tuned for the design
+    (:class:`TunedRule`): minimum of the DP's own objective (DC-bus energy + rotor kinetic-energy and shift
+    costs + penalties) over the configured tuning cycles, by a coarse grid and a pattern search
+    (:func:`rule_candidates`, :func:`rule_modes`; the search itself is
+    :func:`solvers.policies.tune_rule`). Its decision is the rule's: a function of the interval's mean speed,
+    the hysteresis latch (the past) and the feasibility of the modes at that interval.
+``instant``
+    A policy without thresholds (:class:`InstantPolicy`, :func:`instant_path`): at each interval, the state
+    (MG1 mode, MG2 mode, or speed coupling at the eq. (26) optimum of that interval) that minimises the
+    interval's DC-bus energy *plus the transition cost from the state the powertrain is in* (rotor kinetic
+    energy through the motors and the shift energy, :func:`solvers.dp.transition_cost_j`, the terms the DP
+    charges) plus an optional drivability penalty per shift (``shift_penalty_j``, default 0).
+
+Why ``instant`` and not a lookup extracted from DP solutions over (speed, demand): a lookup is a table per
+design (the PSO would need DP solutions of every candidate design to build it) and per cycle family (it
+learns the tuning cycles' joint distribution of speed and demand, so it extrapolates badly to a trip outside
+the study), while the instantaneous minimisation needs no training data and nothing but the physics the
+simulator and the DP share. What makes it near-optimal here is the transition term: the DP's advantage over
+the per-step optimum is exactly the rotor kinetic energy and shift costs, and those are known causally — the
+cost of going from the current state to each candidate state of interval k is available at k. Without the
+term (the per-step optimum of the stage energy alone) the policy chatters (≈ 17 shifts/km on UDDS against the
+DP's ≈ 4) and loses ≈ 0.8 % to the DP; with it it shifts less often than the DP and stays within a few
+tenths of a per cent on the study's cycles (``controller`` study). A dwell time was tried and is not
+needed: the transition term already suppresses chattering (it never bound on the study's cycles), so the
+policy has no dwell parameter. ``shift_penalty_j`` (J per mode change, not charged as energy) is the one
+knob, for drivability; at 0 the policy has no parameter at all and needs no tuning.
+
+The forward pass of ``instant`` is sequential in principle (the decision at k depends on the state at
+k − 1), but with three states per interval the decision at k is a map ``f_k`` of the previous state, known
+for all k at once (one vectorised argmin over (design, interval, previous state, next state)); the
+trajectory ``m_k = f_k(m_{k−1})`` is then the prefix composition of these maps, computed by a parallel
+(Hillis–Steele) scan in ⌈log2 T⌉ vectorised steps (:func:`instant_path`) — no Python loop over time. It is
+identical to the sequential forward pass (tests/test_policies.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from formulations.errors import InputError
+from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2
+from formulations.strategy import RuleBasedStrategy
+
+POLICY_NAMES = ("rule", "rule-tuned", "instant")  # implementable strategies; ``dp`` is the benchmark, not causal
+POLICY_STATES = np.array([MODE_MG1, MODE_MG2, MODE_DUAL])  # the states of a policy's interval, in table order
+
+# Tuning of the rule: the coarse grid (km/h) and the pattern search that follows it.
+RULE_MG1_GRID_KMH = tuple(float(v) for v in np.arange(5.0, 62.5, 5.0))  # MG1 -> MG2 threshold
+RULE_MG2_GRID_KMH = tuple(float(v) for v in np.arange(10.0, 125.0, 5.0))  # MG2 -> speed coupling threshold
+RULE_HYSTERESIS_GRID_KMH = (0.0, 1.0, 2.0, 4.0, 8.0)
+RULE_MIN_GAP_KMH = 0.5  # thresholds at least this far apart beyond the hysteresis band
+RULE_SEARCH_STEPS_KMH = (2.5, 1.0, 0.5, 0.25)  # pattern-search step sizes, largest first
+RULE_SEARCH_MAX_ROUNDS = 40  # moves per step size at most
+
+
+@dataclass(frozen=True)
+class InstantPolicy:
+    """Parameters of the threshold-free ``instant`` policy.
+
+    Attributes
+    ----------
+    shift_penalty_j : float
+        Drivability penalty per mode change in the decision, J, ≥ 0 (not charged as energy; 0 by default).
+    """
+
+    shift_penalty_j: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.shift_penalty_j) and self.shift_penalty_j >= 0):
+            raise InputError(f"instant policy: shift_penalty_j must be a finite number ≥ 0, got "
+                             f"{self.shift_penalty_j!r}")
+
+
+@dataclass(frozen=True)
+class TunedRule:
+    """Thresholds and hysteresis of the rule tuned for one design (policy ``rule-tuned``).
+
+    Attributes
+    ----------
+    design : tuple of float
+        ``(k, i1, i0)`` of the design the values were tuned for.
+    mg1_max_speed_kmh, mg2_max_speed_kmh : float
+        The tuned thresholds, km/h (MG1 alone below the first, MG2 alone below the second).
+    hysteresis_kmh : float
+        The tuned hysteresis band, km/h.
+    tuning_cycles : tuple of str
+        Names of the cycles the values were tuned on (information only).
+    """
+
+    design: tuple[float, float, float]
+    mg1_max_speed_kmh: float
+    mg2_max_speed_kmh: float
+    hysteresis_kmh: float
+    tuning_cycles: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if len(self.design) != 3 or not all(math.isfinite(v) and v > 0 for v in self.design):
+            raise InputError(f"tuned rule: design must be three positive numbers (k, i1, i0), got {self.design!r}")
+        RuleBasedStrategy(self.mg1_max_speed_kmh, self.mg2_max_speed_kmh, self.hysteresis_kmh)  # validates
+
+    def matches(self, k: float, i1: float, i0: float, rtol: float = 1e-9) -> bool:
+        """Tell whether these values were tuned for the design ``(k, i1, i0)``.
+
+        Parameters
+        ----------
+        k, i1, i0 : float
+            The design.
+        rtol : float
+            Relative tolerance of the comparison.
+
+        Returns
+        -------
+        bool
+            True when every ratio agrees within ``rtol``.
+        """
+        return all(math.isclose(a, b, rel_tol=rtol) for a, b in zip(self.design, (k, i1, i0), strict=True))
+
+    def strategy(self, base: RuleBasedStrategy) -> RuleBasedStrategy:
+        """The rule with the tuned thresholds and band; regeneration and split settings from ``base``.
+
+        Parameters
+        ----------
+        base : RuleBasedStrategy
+            The configured rule.
+
+        Returns
+        -------
+        RuleBasedStrategy
+            ``base`` with ``mg1_max_speed_kmh``, ``mg2_max_speed_kmh`` and ``hysteresis_kmh`` replaced.
+        """
+        return replace(base, mg1_max_speed_kmh=self.mg1_max_speed_kmh, mg2_max_speed_kmh=self.mg2_max_speed_kmh,
+                       hysteresis_kmh=self.hysteresis_kmh)
+
+    def as_dict(self) -> dict:
+        """JSON-ready values.
+
+        Returns
+        -------
+        dict
+            ``design`` {``k``, ``i1``, ``i0``}, the thresholds and band (km/h) and ``tuning_cycles``.
+        """
+        k, i1, i0 = self.design
+        return {"design": {"k": k, "i1": i1, "i0": i0}, "mg1_max_speed_kmh": self.mg1_max_speed_kmh,
+                "mg2_max_speed_kmh": self.mg2_max_speed_kmh, "hysteresis_kmh": self.hysteresis_kmh,
+                "tuning_cycles": list(self.tuning_cycles)}
+
+
+def instant_successors(stage_cost_j, transition_cost_j, shift, shift_penalty_j: float = 0.0) -> np.ndarray:
+    """The ``instant`` decision at every interval as a map of the previous state.
+
+    Parameters
+    ----------
+    stage_cost_j : ndarray
+        Cost of each state at each interval (DC-bus energy plus penalties), J, shape (n, T, S).
+    transition_cost_j : ndarray
+        Cost of going from state i at interval t to state j at t + 1 (energy plus drivability penalty), J,
+        shape (n, T − 1, S, S).
+    shift : ndarray of bool
+        ``shift[i, j]``: going from state i to state j is a mode change, shape (S, S).
+    shift_penalty_j : float
+        Extra decision cost per mode change, J, ≥ 0.
+
+    Returns
+    -------
+    ndarray of int
+        ``succ[:, t, i]``: the state chosen at interval t + 1 when the state at t is i, shape (n, T − 1, S);
+        ties go to the lower state index.
+    """
+    q = (np.asarray(transition_cost_j, dtype=float) + shift_penalty_j * np.asarray(shift, dtype=float)
+         + np.asarray(stage_cost_j, dtype=float)[:, 1:, None, :])
+    return np.argmin(q, axis=-1)
+
+
+def compose_path(first: np.ndarray, successors: np.ndarray) -> np.ndarray:
+    """Trajectory ``m_0 = first``, ``m_t = succ_t(m_{t−1})`` by a parallel prefix composition of the maps.
+
+    Parameters
+    ----------
+    first : ndarray of int
+        State of the first interval of each row, shape (n,).
+    successors : ndarray of int
+        Maps of the previous state, shape (n, T − 1, S) (:func:`instant_successors`).
+
+    Returns
+    -------
+    ndarray of int
+        The state of every interval, shape (n, T).
+
+    Notes
+    -----
+    Hillis–Steele inclusive scan: after the round with offset s, ``g[:, t]`` is the composition of the maps
+    t − 2s + 1 … t; ⌈log2 (T − 1)⌉ rounds of one vectorised gather each. Identical to the sequential pass.
+    """
+    first = np.asarray(first, dtype=np.int64)
+    g = np.array(successors, dtype=np.int64, copy=True)
+    n, steps = g.shape[:2]
+    offset = 1
+    while offset < steps:
+        g[:, offset:] = np.take_along_axis(g[:, offset:], g[:, :-offset], axis=2)
+        offset *= 2
+    path = np.empty((n, steps + 1), dtype=np.int64)
+    path[:, 0] = first
+    if steps:
+        path[:, 1:] = np.take_along_axis(g, np.broadcast_to(first[:, None, None], (n, steps, 1)), axis=2)[..., 0]
+    return path
+
+
+def instant_path(stage_cost_j, transition_cost_j, start_cost_j, shift, shift_penalty_j: float = 0.0) -> np.ndarray:
+    """The ``instant`` policy's states over a cycle: at each interval the cheapest state given the previous one.
+
+    Parameters
+    ----------
+    stage_cost_j : ndarray
+        Cost of each state at each interval (DC-bus energy plus penalties), J, shape (n, T, S).
+    transition_cost_j : ndarray
+        Cost from state i at interval t to state j at t + 1, J, shape (n, T − 1, S, S).
+    start_cost_j : ndarray
+        Cost of reaching each state of the first interval from rest, J, shape (n, S).
+    shift : ndarray of bool
+        Mode changes between states, shape (S, S).
+    shift_penalty_j : float
+        Decision cost per mode change, J, ≥ 0 (:attr:`InstantPolicy.shift_penalty_j`).
+
+    Returns
+    -------
+    ndarray of int
+        Index of the chosen state at every interval, shape (n, T).
+
+    Notes
+    -----
+    Interval 0: ``argmin_j c_0[j] + start[j]``; interval t: ``argmin_j c_t[j] + trans_{t−1}[m_{t−1}, j] +
+    λ·shift[m_{t−1}, j]``. Causal: interval t uses only its own costs and the state at t − 1.
+    """
+    stage = np.asarray(stage_cost_j, dtype=float)
+    first = np.argmin(stage[:, 0] + np.asarray(start_cost_j, dtype=float), axis=-1)
+    if stage.shape[1] == 1:
+        return first[:, None].astype(np.int64)
+    return compose_path(first, instant_successors(stage, transition_cost_j, shift, shift_penalty_j))
+
+
+def hysteresis_latch(speed_kmh, threshold_kmh, band_kmh) -> np.ndarray:
+    """"Above threshold" with a hysteresis band for many (threshold, band) pairs at once (vectorised latch).
+
+    Parameters
+    ----------
+    speed_kmh : array_like
+        Mean speed of each interval, km/h, shape (T,).
+    threshold_kmh, band_kmh : array_like
+        Thresholds and band widths, km/h, arrays of one broadcast shape ``B`` (e.g. (c,) or (n, c)).
+
+    Returns
+    -------
+    ndarray of bool
+        Shape ``B + (T,)``: above once v ≥ thr + band/2, below once v < thr − band/2, unchanged in between; the
+        first interval starts from v ≥ thr — the latch of
+        :meth:`formulations.strategy.RuleBasedStrategy.preferred_modes`.
+    """
+    v = np.asarray(speed_kmh, dtype=float)
+    thr, band = np.broadcast_arrays(np.asarray(threshold_kmh, dtype=float), np.asarray(band_kmh, dtype=float))
+    thr, band = thr[..., None], band[..., None]
+    n_t = v.size
+    if n_t == 0:
+        return np.zeros(thr.shape[:-1] + (0,), dtype=bool)
+    up = v >= thr + band / 2.0
+    down = v < thr - band / 2.0
+    decided = up | down
+    decided[..., 0] = True
+    state = np.where(decided, up, False)
+    state[..., 0] = v[0] >= thr[..., 0]
+    last = np.maximum.accumulate(np.where(decided, np.arange(n_t), 0), axis=-1)
+    return np.take_along_axis(state, last, axis=-1)
+
+
+def rule_modes(speed_kmh, mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh, feasible, fallback) -> np.ndarray:
+    """The rule's mode at every interval for many threshold sets at once (the tuning's inner evaluation).
+
+    Parameters
+    ----------
+    speed_kmh : array_like
+        Mean speed of each interval, km/h, shape (T,).
+    mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh : array_like
+        Candidate thresholds and bands, km/h, each of shape (n, c) or (c,) (the same candidates for every design).
+    feasible : ndarray of bool
+        Whether each mode (MG1, MG2, speed coupling) can deliver each interval, shape (n, T, 3).
+    fallback : ndarray of int
+        Mode used where no mode is feasible, shape (n, T).
+
+    Returns
+    -------
+    ndarray of int
+        Mode per design, candidate and interval, shape (n, c, T): the preferred mode of the speed rules if
+        feasible, else the first feasible mode of :data:`formulations.strategy.FALLBACK_ORDER` — the
+        simulator's choice for the rule.
+    """
+    feasible = np.asarray(feasible, dtype=bool)
+    thr1, thr2, band = (np.asarray(a, dtype=float) for a in (mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh))
+    above1 = hysteresis_latch(speed_kmh, thr1, band)
+    above2 = hysteresis_latch(speed_kmh, thr2, band)
+    preferred = np.where(above2, MODE_DUAL, np.where(above1, MODE_MG2, MODE_MG1))  # (c, T) or (n, c, T)
+    if preferred.ndim == 2:
+        preferred = preferred[None]
+    rank = RuleBasedStrategy().fallback_rank()[preferred]  # (n|1, c, T, 3)
+    score = np.where(feasible[:, None], rank, 99)  # (n, c, T, 3)
+    mode = np.argmin(score, axis=-1)
+    none = ~feasible.any(axis=-1)  # (n, T)
+    return np.where(none[:, None, :], np.asarray(fallback)[:, None, :], mode)
+
+
+def rule_candidates() -> np.ndarray:
+    """The coarse grid of threshold sets the tuning of the rule starts from.
+
+    Returns
+    -------
+    ndarray
+        ``(mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh)`` rows of :data:`RULE_MG1_GRID_KMH` ×
+        :data:`RULE_MG2_GRID_KMH` × :data:`RULE_HYSTERESIS_GRID_KMH` that are valid (:func:`valid_rule`), km/h,
+        shape (c, 3).
+    """
+    grid = np.array(np.meshgrid(RULE_MG1_GRID_KMH, RULE_MG2_GRID_KMH, RULE_HYSTERESIS_GRID_KMH,
+                                indexing="ij")).reshape(3, -1).T
+    return grid[valid_rule(grid)]
+
+
+def rule_neighbourhood(centre, step_kmh: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pattern-search neighbourhood ``centre + {0, −1, +1}·step`` of each design's thresholds.
+
+    Parameters
+    ----------
+    centre : array_like
+        ``(mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh)`` per design, km/h, shape (n, 3).
+    step_kmh : float
+        Step, km/h, > 0.
+
+    Returns
+    -------
+    candidates : ndarray
+        Shape (n, 27, 3), km/h; candidate 0 is the centre itself.
+    valid : ndarray of bool
+        Shape (n, 27): the candidates :func:`valid_rule` accepts.
+    """
+    if not step_kmh > 0:
+        raise InputError(f"rule neighbourhood: step_kmh must be > 0, got {step_kmh!r}")
+    d = np.array(np.meshgrid([0, -1, 1], [0, -1, 1], [0, -1, 1], indexing="ij")).reshape(3, -1).T
+    cand = np.atleast_2d(np.asarray(centre, dtype=float))[:, None, :] + step_kmh * d[None]
+    return cand, valid_rule(cand)
+
+
+def valid_rule(thresholds) -> np.ndarray:
+    """Tell which threshold sets make a valid rule.
+
+    Parameters
+    ----------
+    thresholds : array_like
+        ``(mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh)`` in the last axis, km/h.
+
+    Returns
+    -------
+    ndarray of bool
+        ``0 < thr1``, ``band ≥ 0`` and ``thr1 + band + RULE_MIN_GAP_KMH ≤ thr2`` (a valid
+        :class:`~formulations.strategy.RuleBasedStrategy` with some room between the thresholds).
+    """
+    t = np.asarray(thresholds, dtype=float)
+    return (t[..., 0] > 0) & (t[..., 2] >= 0) & (t[..., 0] + t[..., 2] + RULE_MIN_GAP_KMH <= t[..., 1])

@@ -1,0 +1,567 @@
+"""Chunked, resumable execution of a study's tasks in-process or on Dask (dask.distributed).
+
+A study cuts its work into a fixed list of chunks (a batch of designs, a batch of trips): the cut depends on
+the inputs only, never on the engine or the number of workers, and a chunk is evaluated by one call of a
+module-level function ``fn(shared, payload) -> pandas.DataFrame`` whatever runs it. So the serial engine, a
+:class:`distributed.LocalCluster` and an external scheduler give bit-identical tables.
+
+:class:`Engine` starts (or connects to) the engine; :func:`run_chunks` evaluates the chunks on it with a
+progress bar, retries a failed chunk (each failure is logged and reported in :class:`RunReport`; a chunk that
+keeps failing stops the run with :class:`ChunkFailure` after the other chunks are done, never silently
+dropped) and stores every finished chunk in a :class:`ChunkStore` (Parquet files in the out folder), so an
+interrupted run resumes from the chunks already written. The caller removes the store once its final table
+is written whole.
+
+Memory: at most ``2 × n_workers`` chunks are in flight at a time, and a worker holds the shared object (sent
+once to each worker) plus one chunk's arrays; each chunk reports the peak resident memory of the process
+that ran it (:attr:`RunReport.peak_rss_mb`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import shutil
+import sys
+import time
+import traceback
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from distributed import Client, LocalCluster, as_completed
+from tqdm.auto import tqdm
+
+from formulations.errors import InputError
+
+try:  # peak resident memory of a worker (POSIX); absent on Windows
+    import resource
+except ImportError:  # pragma: no cover - not POSIX
+    resource = None
+
+SERIAL = "serial"
+DASK = "dask.distributed"
+MODES = ("serial", "local", "scheduler")
+DEFAULT_RETRIES = 2
+MANIFEST = "manifest.json"
+
+
+def default_workers() -> int:
+    """Count the cores this process may use (the default size of a LocalCluster).
+
+    Returns
+    -------
+    int
+        ``len(os.sched_getaffinity(0))`` where available, else ``os.cpu_count()``, at least 1.
+    """
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@dataclass(frozen=True)
+class EngineSpec:
+    """Which engine runs the chunks.
+
+    Attributes
+    ----------
+    mode : {"serial", "local", "scheduler"}
+        In-process; a LocalCluster started for the run; or an existing Dask scheduler at ``address``.
+    n_workers : int, optional
+        Workers of the LocalCluster (default :func:`default_workers`).
+    address : str, optional
+        Scheduler address of mode ``"scheduler"``, e.g. ``tcp://10.0.0.5:8786``.
+    memory_limit : str
+        Memory limit per LocalCluster worker (Dask syntax: ``"auto"`` shares the machine's memory, ``"4GiB"``).
+    """
+
+    mode: str = "local"
+    n_workers: int | None = None
+    address: str | None = None
+    memory_limit: str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise InputError(f"engine: mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.n_workers is not None and self.n_workers < 1:
+            raise InputError(f"--workers must be ≥ 1, got {self.n_workers}")
+        if self.mode == "scheduler" and not self.address:
+            raise InputError("engine: a scheduler address is needed, e.g. --scheduler tcp://HOST:8786")
+
+
+class Engine:
+    """A running engine (context manager): nothing for ``serial``, a Dask client otherwise.
+
+    Parameters
+    ----------
+    spec : EngineSpec
+        The engine to start or connect to.
+    connect_timeout_s : float
+        How long to wait for an external scheduler, s.
+
+    Attributes
+    ----------
+    name : str
+        ``"serial"`` or ``"dask.distributed"`` (as recorded in the studies' JSON).
+    client : distributed.Client or None
+        The Dask client while the engine runs.
+    """
+
+    def __init__(self, spec: EngineSpec, connect_timeout_s: float = 20.0):
+        self.spec = spec
+        self.connect_timeout_s = connect_timeout_s
+        self.name = SERIAL if spec.mode == "serial" else DASK
+        self.client: Client | None = None
+        self._cluster: LocalCluster | None = None
+        self.startup_s = 0.0
+
+    def __enter__(self) -> Engine:
+        started = time.perf_counter()
+        self._start()
+        self.startup_s = time.perf_counter() - started
+        return self
+
+    def _start(self) -> None:
+        if self.spec.mode == "local":
+            n = self.spec.n_workers or default_workers()
+            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                         memory_limit=self.spec.memory_limit, silence_logs=logging.ERROR)
+            self.client = Client(self._cluster)
+            self.client.wait_for_workers(n)
+        elif self.spec.mode == "scheduler":
+            try:
+                self.client = Client(self.spec.address, timeout=self.connect_timeout_s)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise InputError(f"cannot reach the Dask scheduler at {self.spec.address}: {_one_line(exc)}") from exc
+            try:
+                self.client.wait_for_workers(1, timeout=self.connect_timeout_s)
+            except TimeoutError as exc:
+                self.client.close()
+                raise InputError(f"the Dask scheduler at {self.spec.address} has no workers") from exc
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the client and stop a LocalCluster this engine started."""
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    @property
+    def n_workers(self) -> int:
+        """Workers that run chunks (1 for the serial engine)."""
+        if self.client is None:
+            return 1
+        return max(1, len(self.client.scheduler_info(n_workers=-1).get("workers", {})))
+
+    def describe(self) -> dict:
+        """The engine as recorded in a study's JSON.
+
+        Returns
+        -------
+        dict
+            ``engine`` (``"serial"`` or ``"dask.distributed"``), ``n_workers``, ``scheduler`` (the address of an
+            external scheduler, else None), ``cluster`` (``"serial"``, ``"LocalCluster"`` or ``"external"``),
+            ``worker_memory_limit_mb`` (per worker, None when unlimited or serial) and ``engine_start_s`` (time
+            to start or reach the cluster, s).
+        """
+        limit = None
+        if self.client is not None:
+            limits = [w.get("memory_limit") for w in self.client.scheduler_info(n_workers=-1)["workers"].values()]
+            limits = [m for m in limits if m]
+            limit = round(min(limits) / 2**20, 1) if limits else None
+        cluster = {"serial": "serial", "local": "LocalCluster", "scheduler": "external"}[self.spec.mode]
+        return {"engine": self.name, "n_workers": self.n_workers, "cluster": cluster,
+                "scheduler": self.spec.address if self.spec.mode == "scheduler" else None,
+                "worker_memory_limit_mb": limit, "engine_start_s": self.startup_s}
+
+
+class ChunkStore:
+    """Finished chunks of one run phase as Parquet files in a folder, for resuming an interrupted run.
+
+    Parameters
+    ----------
+    directory : Path
+        Folder of the chunk files (created).
+    fingerprint : str
+        Digest of everything the chunks depend on (:func:`fingerprint`); chunks written under another
+        fingerprint are discarded.
+    n_chunks : int
+        Number of chunks of the phase.
+    log : callable
+        Where to report discarded chunks.
+    """
+
+    def __init__(self, directory: Path, fingerprint: str, n_chunks: int, log: Callable[[str], None] | None = None):
+        self.directory = Path(directory)
+        self.fingerprint = fingerprint
+        self.n_chunks = int(n_chunks)
+        log = log or _stderr
+        manifest = self.directory / MANIFEST
+        if manifest.exists():
+            try:
+                old = json.loads(manifest.read_text())
+            except (OSError, json.JSONDecodeError):
+                old = {}
+            if old.get("fingerprint") != fingerprint or old.get("n_chunks") != self.n_chunks:
+                stale = len(list(self.directory.glob("chunk-*.parquet")))
+                if stale:
+                    log(f"{self.directory}: inputs changed since the last run; {stale} old chunk(s) discarded")
+                shutil.rmtree(self.directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        manifest.write_text(json.dumps({"fingerprint": fingerprint, "n_chunks": self.n_chunks}) + "\n")
+
+    def path(self, index: int) -> Path:
+        """The file of a chunk.
+
+        Parameters
+        ----------
+        index : int
+            Chunk number.
+
+        Returns
+        -------
+        Path
+            ``chunk-NNNNNN.parquet`` in the store's folder.
+        """
+        return self.directory / f"chunk-{index:06d}.parquet"
+
+    def done(self) -> list[int]:
+        """List the chunks already written.
+
+        Returns
+        -------
+        list of int
+            Their indices, sorted.
+        """
+        return sorted(i for i in range(self.n_chunks) if self.path(i).exists())
+
+    def load(self, index: int) -> pd.DataFrame:
+        """Read a finished chunk.
+
+        Parameters
+        ----------
+        index : int
+            Chunk number.
+
+        Returns
+        -------
+        pandas.DataFrame
+            The chunk's table as its function returned it.
+        """
+        return pd.read_parquet(self.path(index))
+
+    def save(self, index: int, frame: pd.DataFrame) -> None:
+        """Write a finished chunk atomically (a partial file never looks finished).
+
+        Parameters
+        ----------
+        index : int
+            Chunk number.
+        frame : pandas.DataFrame
+            Its table.
+        """
+        tmp = self.directory / f".tmp-{index:06d}-{uuid.uuid4().hex}.parquet"
+        frame.to_parquet(tmp, index=False)
+        os.replace(tmp, self.path(index))
+
+    def clear(self) -> None:
+        """Remove the folder (call once the final table is written whole)."""
+        shutil.rmtree(self.directory, ignore_errors=True)
+        parent = self.directory.parent
+        if parent.exists() and not any(parent.iterdir()):
+            parent.rmdir()
+
+
+@dataclass
+class RunReport:
+    """What :func:`run_chunks` did.
+
+    Attributes
+    ----------
+    n_chunks : int
+        Chunks of the phase.
+    computed : int
+        Chunks evaluated in this run.
+    computed_items : int
+        Items (designs, trips) of those chunks.
+    resumed : int
+        Chunks read back from an earlier, interrupted run.
+    retried : list of dict
+        One entry per failed attempt that was retried: ``chunk``, ``attempt`` (1-based) and ``error``.
+    failed : list of dict
+        Chunks that failed every attempt: ``chunk``, ``attempts``, ``error`` (empty on success).
+    wall_s : float
+        Wall-clock time of the phase, s.
+    peak_rss_mb : float or None
+        Largest peak resident memory of a process that ran a chunk, MiB (None where unknown).
+    """
+
+    n_chunks: int
+    computed: int = 0
+    computed_items: int = 0
+    resumed: int = 0
+    retried: list[dict] = field(default_factory=list)
+    failed: list[dict] = field(default_factory=list)
+    wall_s: float = 0.0
+    peak_rss_mb: float | None = None
+
+    def as_dict(self) -> dict:
+        """Summarise the report for a study's JSON.
+
+        Returns
+        -------
+        dict
+            Its attributes, JSON-ready.
+        """
+        return {"n_chunks": self.n_chunks, "computed": self.computed, "computed_items": self.computed_items,
+                "resumed": self.resumed,
+                "retried": list(self.retried), "failed": list(self.failed), "wall_s": self.wall_s,
+                "peak_rss_mb": self.peak_rss_mb}
+
+
+class ChunkFailure(RuntimeError):
+    """Chunks failed every attempt; the finished ones stay in the store for the next run.
+
+    Parameters
+    ----------
+    desc : str
+        The phase's name.
+    report : RunReport
+        The run so far (``report.failed`` lists the chunks).
+    directory : Path
+        The chunk store's folder.
+    """
+
+    def __init__(self, desc: str, report: RunReport, directory: Path):
+        first = report.failed[0]
+        done = report.n_chunks - len(report.failed)
+        super().__init__(f"{desc}: {len(report.failed)} chunk(s) failed after {first['attempts']} attempt(s) "
+                         f"(chunk {first['chunk']}: {first['error']}); {done} of {report.n_chunks} chunks are kept "
+                         f"in {directory}, run again to resume")
+        self.report = report
+
+
+def fingerprint(*parts: Any) -> str:
+    """Digest of the inputs a run phase depends on.
+
+    Parameters
+    ----------
+    *parts
+        JSON-serialisable settings, ``bytes`` or objects with ``tobytes()`` (numpy arrays).
+
+    Returns
+    -------
+    str
+        SHA-256 hex digest.
+    """
+    h = hashlib.sha256()
+    for part in parts:
+        if isinstance(part, bytes):
+            h.update(part)
+        elif hasattr(part, "tobytes"):
+            h.update(str(getattr(part, "dtype", "")).encode() + str(getattr(part, "shape", "")).encode())
+            h.update(part.tobytes())
+        else:
+            h.update(json.dumps(part, sort_keys=True, default=str).encode())
+        h.update(b"\x00")
+    return h.hexdigest()
+
+
+def call_chunk(fn: Callable[[Any, Any], pd.DataFrame], shared: Any, payload: Any) -> tuple[pd.DataFrame, float | None]:
+    """Evaluate one chunk (what a worker runs).
+
+    Parameters
+    ----------
+    fn : callable
+        Module-level ``fn(shared, payload) -> pandas.DataFrame``.
+    shared : object
+        The object every chunk shares (e.g. the objective).
+    payload : object
+        The chunk.
+
+    Returns
+    -------
+    frame : pandas.DataFrame
+        ``fn``'s table.
+    peak_rss_mb : float or None
+        Peak resident memory of this process so far, MiB.
+    """
+    frame = fn(shared, payload)
+    if not isinstance(frame, pd.DataFrame):
+        raise TypeError(f"chunk function {fn.__name__} returned {type(frame).__name__}, not a DataFrame")
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0 if resource is not None else None
+    return frame, rss
+
+
+def run_chunks(
+    fn: Callable[[Any, Any], pd.DataFrame],
+    shared: Any,
+    payloads: Sequence[Any],
+    store: ChunkStore,
+    engine: Engine,
+    sizes: Sequence[int] | None = None,
+    retries: int = DEFAULT_RETRIES,
+    progress: bool = True,
+    desc: str = "chunks",
+    unit: str = "item",
+    log: Callable[[str], None] | None = None,
+) -> tuple[list[pd.DataFrame], RunReport]:
+    """Evaluate every chunk on the engine (resuming from the store) and return the tables in chunk order.
+
+    Parameters
+    ----------
+    fn : callable
+        Module-level ``fn(shared, payload) -> pandas.DataFrame`` (importable by the workers).
+    shared : object
+        Picklable object passed to every chunk (sent once to each worker).
+    payloads : sequence
+        One payload per chunk; ``payloads[i]`` is read only when chunk i is submitted.
+    store : ChunkStore
+        Where finished chunks go (and come back from on a resumed run).
+    engine : Engine
+        A running engine.
+    sizes : sequence of int, optional
+        Items per chunk for the progress bar (default 1 each).
+    retries : int
+        Further attempts of a chunk that raised (≥ 0).
+    progress : bool
+        Show a tqdm bar on stderr.
+    desc, unit : str
+        Label and unit of the progress bar and of the log lines.
+    log : callable, optional
+        Where failures and retries are reported (default: stderr, above the bar).
+
+    Returns
+    -------
+    frames : list of pandas.DataFrame
+        One table per chunk, in chunk order.
+    report : RunReport
+        Counts of computed, resumed, retried and failed chunks, wall time and peak memory.
+
+    Raises
+    ------
+    ChunkFailure
+        If a chunk failed ``retries + 1`` times (raised after every other chunk is done and stored).
+    """
+    n = len(payloads)
+    if store.n_chunks != n:
+        raise ValueError(f"{desc}: the store expects {store.n_chunks} chunks, got {n}")
+    sizes = [1] * n if sizes is None else [int(s) for s in sizes]
+    start = time.perf_counter()
+    report = RunReport(n_chunks=n)
+    frames: list[pd.DataFrame | None] = [None] * n
+    for i in store.done():
+        frames[i] = store.load(i)
+    report.resumed = sum(f is not None for f in frames)
+    todo = [i for i in range(n) if frames[i] is None]
+    bar = tqdm(total=sum(sizes), initial=sum(sizes[i] for i in range(n) if frames[i] is not None), desc=desc,
+               unit=unit, disable=not progress, file=sys.stderr, leave=False, dynamic_ncols=True)
+    say = log or (lambda s: bar.write(s, file=sys.stderr))
+    if report.resumed:
+        say(f"{desc}: resuming, {report.resumed} of {n} chunks already in {store.directory}")
+    peak: list[float] = []
+
+    def finished(i: int, frame: pd.DataFrame, rss: float | None) -> None:
+        store.save(i, frame)
+        frames[i] = frame
+        report.computed += 1
+        report.computed_items += sizes[i]
+        if rss is not None:
+            peak.append(rss)
+        bar.update(sizes[i])
+
+    def failed(i: int, attempt: int, error: str) -> bool:
+        """Record a failed attempt; True when the chunk is to be tried again."""
+        if attempt <= retries:
+            report.retried.append({"chunk": i, "attempt": attempt, "error": error})
+            say(f"{desc}: chunk {i} failed (attempt {attempt} of {retries + 1}): {error}; retrying")
+            return True
+        report.failed.append({"chunk": i, "attempts": attempt, "error": error})
+        say(f"{desc}: chunk {i} failed {attempt} time(s), giving up: {error}")
+        return False
+
+    try:
+        if engine.client is None:
+            for i in todo:
+                attempt = 1
+                while True:
+                    try:
+                        finished(i, *call_chunk(fn, shared, payloads[i]))
+                        break
+                    except Exception as exc:  # a failed chunk is retried and reported, never dropped
+                        if not failed(i, attempt, _error_line(exc)):
+                            break
+                        attempt += 1
+        else:
+            _run_dask(engine, fn, shared, payloads, todo, finished, failed)
+    finally:
+        bar.close()
+    report.wall_s = time.perf_counter() - start
+    report.peak_rss_mb = round(max(peak), 1) if peak else None
+    if report.failed:
+        raise ChunkFailure(desc, report, store.directory)
+    return list(frames), report
+
+
+def _run_dask(engine: Engine, fn, shared, payloads, todo, finished, failed) -> None:
+    """Submit the chunks to the Dask client, at most 2 per worker in flight, and collect them as they finish."""
+    client = engine.client
+    shared_future = client.scatter(shared, broadcast=True, hash=False)
+    window = max(2, 2 * engine.n_workers)
+    queue = list(todo)[::-1]
+    running = as_completed()
+    meta: dict[str, tuple[int, int]] = {}
+    token = uuid.uuid4().hex[:8]
+
+    def submit(i: int, attempt: int) -> None:
+        key = f"chunk-{i}-try{attempt}-{token}"
+        future = client.submit(call_chunk, fn, shared_future, payloads[i], key=key, pure=False, retries=0)
+        meta[future.key] = (i, attempt)
+        running.add(future)
+
+    while queue and len(meta) < window:
+        submit(queue.pop(), 1)
+    for future in running:
+        i, attempt = meta.pop(future.key)
+        if future.status == "finished":
+            finished(i, *future.result())
+        else:
+            try:
+                exc = future.exception()
+                error = _error_line(exc)
+            except Exception as lost:  # the future itself was lost (scheduler gone, cancelled)
+                error = _error_line(lost)
+            if failed(i, attempt, error):
+                submit(i, attempt + 1)
+        future.release()
+        while queue and len(meta) < window:
+            submit(queue.pop(), 1)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
+def _error_line(exc: BaseException) -> str:
+    """``Type: message (file:line)`` of the innermost frame, on one line."""
+    where = ""
+    tb = traceback.extract_tb(exc.__traceback__) if exc.__traceback__ is not None else []
+    if tb:
+        where = f" ({Path(tb[-1].filename).name}:{tb[-1].lineno})"
+    return f"{type(exc).__name__}: {_one_line(exc)}{where}"
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr)

@@ -1,0 +1,563 @@
+"""``python -m studies.atlas``: the design atlas — the energy landscape over a dense (k, i1, i0) grid.
+
+Every design of a regular grid over the PSO's box (:func:`formulations.transmission.search_box`; default
+40 × 50 × 50 = 10⁵ designs, ``--quick`` 10 × 10 × 10) gets the margins of eqs. (19)–(21)
+(:func:`formulations.transmission.constraint_values`, ``g ≤ 0`` is feasible, scaled by the bound). The designs
+that satisfy them are simulated on the study's cycles under the configured strategy and motor model with the
+PSO's objective (:class:`solvers.objective.DesignObjective`, vectorised over a chunk of designs): energy per
+cycle and in sum, the missed wheel energy and the trace-miss steps per cycle; the feasible ones (constraints
+and trace) also get their full-load acceleration times (:func:`solvers.performance.acceleration_times_s`).
+With ``--dp`` the feasible designs of a coarser sub-lattice (every ``--dp-stride``-th grid point along each
+axis) are solved by the exact DP of :mod:`solvers.dp` on every cycle.
+
+The chunks (a fixed number of designs each) run on the engine of :mod:`solvers.distributed` — a Dask
+LocalCluster by default, an external scheduler with ``--scheduler``, or in-process with ``--serial`` — with
+identical numbers on each, and resume from the chunks of an interrupted run (kept in ``OUT/.chunks``).
+
+Output in ``--out`` (default ``build/atlas``):
+
+- ``atlas.parquet``: one row per grid design, in grid order. Columns ``k``, ``i1``, ``i0``, ``energy_kwh`` (the
+  sum over the cycles; NaN where not simulated), ``<cycle>_kwh``, ``g19_grade``, ``g20_adhesion``,
+  ``g21_top_speed``, ``g_trace_miss_kwh``, ``<cycle>_miss_steps``, ``simulated``, ``feasible``, ``mg1_ratio``
+  (i0·(1+k)), ``mg2_ratio`` (i0·i1·(1+k)/k), ``accel_0_<v>_s`` (feasible designs), and with ``--dp``
+  ``dp_energy_kwh``, ``dp_rule_energy_kwh``, ``dp_gap_pct``, ``<cycle>_dp_kwh`` (DP sub-lattice).
+- ``atlas.json``: ``n_designs``, ``best`` {k, i1, i0, energy_kwh}, ``ridge`` (the feasible designs within 0.1 %
+  of the best: ``n_designs`` and the bounds of k, i1, i0 and of the two total ratios), ``engine``, ``n_workers``,
+  ``wall_s``, and the settings, the marked designs (the paper's and the PSO's), the DP summary, chunk and
+  memory accounting and the throughput (designs × cycles / s, in total and per worker).
+- ``atlas_landscape.png``: energy over the two single-mode total ratios, the feasible region in (k, i0), the
+  ridge and the marked designs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pickle
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from formulations.design import K_BOUNDS, PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
+from formulations.errors import InputError
+from formulations.planetary import DualMotorPowertrain
+from formulations.transmission import mg1_ratio, mg2_ratio, search_box
+from iotools.components import MOTOR_MODELS
+from iotools.config import Config, build_battery, build_motor, build_strategy, build_vehicle, load_config
+from report.atlas_figure import draw_atlas
+from solvers.distributed import ChunkFailure, ChunkStore, Engine, fingerprint, run_chunks
+from solvers.dp import TransitionCosts, solve_dp
+from solvers.objective import CONSTRAINT_NAMES, MEASURES, DesignObjective, objective_cycles, resolve_cycle_name
+from solvers.performance import acceleration_times_s
+from studies.cluster import add_engine_flags, engine_spec
+from studies.common import add_config_flags, add_debug_flag, jsonable, run_cli
+
+DEFAULT_POINTS = (40, 50, 50)  # 10^5 designs
+QUICK_POINTS = (10, 10, 10)  # 10^3 designs
+CHUNK_DESIGNS = 256  # designs per task (fixed: the chunking never depends on the engine)
+DP_CHUNK_DESIGNS = 4
+DEFAULT_DP_STRIDE = 4
+QUICK_DP_STRIDE = 3
+QUICK_DP_SPEEDS = 15
+RIDGE_REL = 1e-3  # the ridge: feasible designs within 0.1 % of the best
+FIGURE = "atlas_landscape.png"
+TABLE = "atlas.parquet"
+SUMMARY = "atlas.json"
+CHUNKS = ".chunks"
+DESIGN_COLUMNS = ("k", "i1", "i0")
+
+
+@dataclass(frozen=True)
+class AtlasTask:
+    """What every energy chunk shares: the objective and the acceleration targets (km/h; empty: none)."""
+
+    objective: DesignObjective
+    accel_targets_kmh: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class DpTask:
+    """What every DP chunk shares: the objective (cycles, vehicle, motors, strategy) and the DP's speed states."""
+
+    objective: DesignObjective
+    n_speeds: int
+
+
+def accel_column(speed_kmh: float) -> str:
+    """Column name of a 0-to-``speed_kmh`` acceleration time (as the performance study names it)."""
+    return f"accel_0_{speed_kmh:g}_s"
+
+
+def energy_chunk(task: AtlasTask, designs: np.ndarray) -> pd.DataFrame:
+    """Simulate one chunk of designs on every cycle (the atlas's energy task).
+
+    Parameters
+    ----------
+    task : AtlasTask
+        The objective and the acceleration targets.
+    designs : ndarray
+        ``[row, k, i1, i0]`` rows, shape (n, 4): the grid row and the design.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``row``, ``energy_kwh``, ``<cycle>_kwh``, ``g_trace_miss_kwh``, ``<cycle>_miss_steps``, ``feasible`` and
+        ``accel_0_<v>_s`` (NaN for trace-infeasible designs), one row per design.
+    """
+    obj = task.objective
+    x = designs[:, 1:]
+    v = obj.evaluate(x)
+    out = {"row": designs[:, 0].astype(np.int64), "energy_kwh": np.where(v.simulated, v.energy_kwh, np.nan)}
+    for c, name in enumerate(obj.cycle_names):
+        out[f"{name}_kwh"] = np.where(v.simulated, v.per_cycle_kwh[:, c], np.nan)
+    out[CONSTRAINT_NAMES[3]] = v.constraints[:, 3]
+    for c, name in enumerate(obj.cycle_names):
+        out[f"{name}_miss_steps"] = v.miss_steps[:, c].astype(np.int64)
+    out["feasible"] = v.feasible
+    ok = np.flatnonzero(v.feasible)
+    for speed in task.accel_targets_kmh:
+        out[accel_column(speed)] = np.full(x.shape[0], np.nan)
+    if ok.size and task.accel_targets_kmh:
+        powertrain = DualMotorPowertrain(obj.mg1, obj.mg2, x[ok, 0], x[ok, 1], x[ok, 2])
+        times = acceleration_times_s(obj.vehicle, powertrain, list(task.accel_targets_kmh))
+        for j, speed in enumerate(task.accel_targets_kmh):
+            out[accel_column(speed)][ok] = times[:, j]
+    return pd.DataFrame(out)
+
+
+def dp_chunk(task: DpTask, designs: np.ndarray) -> pd.DataFrame:
+    """Solve the exact DP of one chunk of designs on every cycle (the atlas's ``--dp`` task).
+
+    Parameters
+    ----------
+    task : DpTask
+        The objective and the number of speed-coupling states.
+    designs : ndarray
+        ``[row, k, i1, i0]`` rows, shape (n, 4).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``row``, ``dp_energy_kwh`` and ``dp_rule_energy_kwh`` (DC-bus energy incl. transition costs, summed over
+        the cycles, kWh), ``dp_gap_pct`` (rule over DP, %) and ``<cycle>_dp_kwh``.
+    """
+    obj = task.objective
+    x = designs[:, 1:]
+    powertrain = DualMotorPowertrain(obj.mg1, obj.mg2, x[:, 0], x[:, 1], x[:, 2])
+    costs = TransitionCosts.for_powertrain(powertrain)
+    out = {"row": designs[:, 0].astype(np.int64)}
+    dp_total = np.zeros(x.shape[0])
+    rule_total = np.zeros(x.shape[0])
+    for cycle in obj.cycles:
+        dp = solve_dp(cycle, obj.vehicle, powertrain, obj.strategy, task.n_speeds, costs)
+        out[f"{cycle.name}_dp_kwh"] = dp.dp_energy_kwh
+        dp_total += dp.dp_energy_kwh
+        rule_total += dp.rule_energy_kwh
+    out["dp_energy_kwh"] = dp_total
+    out["dp_rule_energy_kwh"] = rule_total
+    out["dp_gap_pct"] = 100.0 * (rule_total - dp_total) / rule_total
+    return pd.DataFrame(out)
+
+
+def atlas_grid(lower, upper, points) -> np.ndarray:
+    """Regular grid of designs, bounds included.
+
+    Parameters
+    ----------
+    lower, upper : array_like
+        Bounds of (k, i1, i0), shape (3,).
+    points : sequence of int
+        Points along k, i1 and i0 (each ≥ 1; 1 takes the lower bound).
+
+    Returns
+    -------
+    ndarray
+        ``[k, i1, i0]`` rows, shape (prod(points), 3), k varying slowest.
+    """
+    axes = [np.linspace(lo, hi, n) if n > 1 else np.array([lo]) for lo, hi, n in zip(lower, upper, points,
+                                                                                         strict=True)]
+    mesh = np.meshgrid(*axes, indexing="ij")
+    return np.column_stack([m.ravel() for m in mesh])
+
+
+def parse_points(text: str) -> tuple[int, int, int]:
+    """``--points NK,NI1,NI0`` as three whole numbers ≥ 1 (one number: the same along every axis).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Returns
+    -------
+    tuple of int
+        Points along k, i1, i0.
+
+    Raises
+    ------
+    InputError
+        If the value is not one or three whole numbers ≥ 1.
+    """
+    try:
+        parts = [int(p) for p in text.split(",")]
+    except ValueError:
+        raise InputError(f"--points: expected NK,NI1,NI0 (whole numbers), got {text!r}") from None
+    if len(parts) == 1:
+        parts *= 3
+    if len(parts) != 3 or min(parts) < 1:
+        raise InputError(f"--points: expected three whole numbers ≥ 1, got {text!r}")
+    return parts[0], parts[1], parts[2]
+
+
+def build_objective(cfg: Config, measure: str = "terminal") -> DesignObjective:
+    """The PSO's objective of a configuration (cycles ``study.objective_cycles``, the configured motors,
+    strategy and battery).
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration.
+    measure : {"terminal", "soc"}
+        The energy measure (:class:`solvers.objective.DesignObjective`).
+
+    Returns
+    -------
+    DesignObjective
+        The objective.
+    """
+    names = [resolve_cycle_name(n) for n in cfg.get("study", "objective_cycles")]
+    return DesignObjective(cycles=objective_cycles(names), vehicle=build_vehicle(cfg), mg1=build_motor(cfg, "mg1"),
+                           mg2=build_motor(cfg, "mg2"), strategy=build_strategy(cfg), measure=measure,
+                           soc_init=float(cfg.get("battery", "soc_init")),
+                           battery=build_battery(cfg) if measure == "soc" else None)
+
+
+def marked_designs(results_path: Path | None) -> dict[str, dict]:
+    """The designs the figure marks: the paper's primary and optimised designs and, when a reproduce_tables
+    ``results.json`` is at hand, our PSO's.
+
+    Parameters
+    ----------
+    results_path : Path, optional
+        A ``results.json``; its ``transmission.optimized`` (else ``pso_vs_dp.pso``) is the PSO design.
+
+    Returns
+    -------
+    dict
+        Label -> ``{"k", "i1", "i0", "source"}``.
+    """
+    out = {"paper_primary": PRIMARY_DESIGN.as_dict() | {"source": "paper, section 3.3.1"},
+           "paper_optimized": PAPER_OPTIMIZED_DESIGN.as_dict() | {"source": "paper, Table 5"}}
+    if results_path is None or not results_path.is_file():
+        return out
+    try:
+        results = json.loads(results_path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{results_path}: cannot read the PSO design ({exc})") from None
+    for section, key in (("transmission", "optimized"), ("pso_vs_dp", "pso")):
+        d = (results.get(section) or {}).get(key) if isinstance(results, dict) else None
+        if isinstance(d, dict) and all(isinstance(d.get(n), (int, float)) for n in DESIGN_COLUMNS):
+            out["pso"] = {n: float(d[n]) for n in DESIGN_COLUMNS} | {"source": f"{results_path} {section}.{key}"}
+            break
+    return out
+
+
+def _store(out: Path, phase: str, digest: str, n_chunks: int, fresh: bool, log) -> ChunkStore:
+    directory = out / CHUNKS / phase
+    if fresh and directory.exists():
+        ChunkStore(directory, "", n_chunks, log).clear()
+    return ChunkStore(directory, digest, n_chunks, log)
+
+
+def _chunks(rows: np.ndarray, designs: np.ndarray, size: int) -> list[np.ndarray]:
+    payload = np.column_stack([rows.astype(float), designs])
+    return [payload[i:i + size] for i in range(0, payload.shape[0], size)]
+
+
+def _ridge(table: pd.DataFrame, best_energy: float) -> dict:
+    ridge = table[table.feasible & (table.energy_kwh <= best_energy * (1.0 + RIDGE_REL))]
+    out = {"rel_tol": RIDGE_REL, "n_designs": int(len(ridge))}
+    for col in (*DESIGN_COLUMNS, "mg1_ratio", "mg2_ratio"):
+        out[col] = [float(ridge[col].min()), float(ridge[col].max())]
+    return out
+
+
+def _throughput(n_designs: int, n_cycles: int, wall_s: float, n_workers: int) -> dict:
+    """Designs × cycles simulated in this run per wall-clock second (resumed chunks not counted)."""
+    rate = n_designs * n_cycles / wall_s if wall_s > 0 and n_designs else None
+    return {"designs_cycles_per_s": rate, "designs_cycles_per_s_per_worker": rate / n_workers if rate else None,
+            "designs_computed": n_designs, "cycles": n_cycles, "wall_s": wall_s}
+
+
+def run_atlas(cfg: Config, out: Path, engine: Engine, points=DEFAULT_POINTS, measure: str = "terminal",
+              performance: bool = True, dp: bool = False, dp_stride: int = DEFAULT_DP_STRIDE,
+              dp_speeds: int | None = None, chunk: int = CHUNK_DESIGNS, marked: dict | None = None,
+              retries: int = 2, fresh: bool = False, progress: bool = True, figure: bool = True, log=None) -> dict:
+    """Build the atlas into ``out`` (``atlas.parquet``, ``atlas.json``, the figure) on a running engine.
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration (cycles, motors, strategy, battery, vehicle).
+    out : Path
+        Output folder (created); also holds the chunks of an interrupted run.
+    engine : Engine
+        A running engine (:class:`solvers.distributed.Engine`).
+    points : sequence of int
+        Grid points along k, i1, i0.
+    measure : {"terminal", "soc"}
+        The energy measure of the objective.
+    performance : bool
+        Compute the acceleration times of the feasible designs.
+    dp : bool
+        Solve the DP on the feasible designs of the sub-lattice.
+    dp_stride : int
+        Every ``dp_stride``-th grid point along each axis is on the DP sub-lattice.
+    dp_speeds : int, optional
+        Speed-coupling states of the DP (default: config ``study.dp_speeds``).
+    chunk : int
+        Designs per energy task.
+    marked : dict, optional
+        Designs to mark (:func:`marked_designs`); they are evaluated too.
+    retries : int
+        Further attempts of a failed chunk.
+    fresh : bool
+        Discard chunks of an earlier run instead of resuming.
+    progress : bool
+        Show progress bars.
+    figure : bool
+        Draw ``atlas_landscape.png``.
+    log : callable, optional
+        Where to write progress lines (default stderr).
+
+    Returns
+    -------
+    dict
+        The content of ``atlas.json``.
+
+    Raises
+    ------
+    InputError
+        On bad settings or when no design of the grid is feasible.
+    solvers.distributed.ChunkFailure
+        If a chunk keeps failing (the finished chunks stay in ``out`` for a resumed run).
+    """
+    log = log or (lambda s: print(s, file=sys.stderr))
+    if chunk < 1 or dp_stride < 1:
+        raise InputError("atlas: --chunk and --dp-stride must be ≥ 1")
+    started = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    objective = build_objective(cfg, measure)
+    vehicle, spec1, spec2 = objective.vehicle, objective.mg1.spec, objective.mg2.spec
+    box = search_box(vehicle, spec1, spec2)
+    x = atlas_grid(box.lower, box.upper, points)
+    n = x.shape[0]
+    margins = objective.design_constraints(x)
+    in_box = (x[:, 0] >= K_BOUNDS[0]) & (x[:, 0] <= K_BOUNDS[1])
+    run = np.flatnonzero(in_box & np.all(margins <= 1e-12, axis=1))  # the designs DesignObjective simulates
+    targets = tuple(float(s) for s, _ in vehicle.accel_targets) if performance else ()
+    task = AtlasTask(objective, targets)
+    names = objective.cycle_names
+    settings = {"points": list(points), "measure": measure, "chunk": chunk, "config": cfg.values,
+                "cycles": names, "accel_targets_kmh": list(targets)}
+    payloads = _chunks(run, x[run], chunk)
+    digest = fingerprint("atlas-energy", settings, pickle.dumps(task), x)
+    store = _store(out, "energy", digest, len(payloads), fresh, log)
+    frames, rep = run_chunks(energy_chunk, task, payloads, store, engine, sizes=[len(p) for p in payloads],
+                             retries=retries, progress=progress, desc="atlas", unit="design", log=None)
+
+    table = pd.DataFrame({"k": x[:, 0], "i1": x[:, 1], "i0": x[:, 2]})
+    sim = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"row": np.zeros(0, np.int64)})
+    cols = ["energy_kwh", *(f"{c}_kwh" for c in names)]
+    for col in cols:
+        table[col] = np.nan
+    for j, name in enumerate(("g19_grade", "g20_adhesion", "g21_top_speed")):
+        table[name] = margins[:, j]
+    table[CONSTRAINT_NAMES[3]] = np.nan
+    for c in names:
+        table[f"{c}_miss_steps"] = np.zeros(n, dtype=np.int64)
+    table["simulated"] = np.zeros(n, dtype=bool)
+    table["feasible"] = np.zeros(n, dtype=bool)
+    table["mg1_ratio"] = mg1_ratio(x[:, 0], x[:, 2])
+    table["mg2_ratio"] = mg2_ratio(x[:, 0], x[:, 1], x[:, 2])
+    for speed in targets:
+        table[accel_column(speed)] = np.nan
+    rows = sim["row"].to_numpy()
+    for col in sim.columns:
+        if col != "row":
+            table.loc[rows, col] = sim[col].to_numpy()
+    table.loc[rows, "simulated"] = True
+
+    feasible = table[table.feasible]
+    if feasible.empty:
+        raise InputError(f"atlas: no feasible design among the {n} grid designs (eqs. (19)-(21) and the trace)")
+    best_row = feasible.energy_kwh.idxmin()
+    best = {c: float(table.at[best_row, c]) for c in (*DESIGN_COLUMNS, "energy_kwh")}
+    best["per_cycle_kwh"] = {c: float(table.at[best_row, f"{c}_kwh"]) for c in names}
+    for speed in targets:
+        best[accel_column(speed)] = float(table.at[best_row, accel_column(speed)])
+
+    marks = {}
+    for label, d in (marked or {}).items():
+        v = objective.evaluate([[d["k"], d["i1"], d["i0"]]])
+        energy = float(v.energy_kwh[0]) if v.simulated[0] else None
+        marks[label] = d | {"energy_kwh": energy, "feasible": bool(v.feasible[0]),
+                            "gap_to_best_pct": 100.0 * (energy - best["energy_kwh"]) / best["energy_kwh"]
+                            if energy is not None else None,
+                            "mg1_ratio": float(mg1_ratio(d["k"], d["i0"])),
+                            "mg2_ratio": float(mg2_ratio(d["k"], d["i1"], d["i0"]))}
+
+    engine_info = engine.describe()
+    dp_info, dp_rep = None, None
+    if dp:
+        n_speeds = int(cfg.get("study", "dp_speeds") if dp_speeds is None else dp_speeds)
+        idx = np.indices(points).reshape(3, -1).T
+        on_lattice = np.all(idx % dp_stride == 0, axis=1)
+        dp_rows = np.flatnonzero(on_lattice & table.feasible.to_numpy())
+        dp_task = DpTask(objective, n_speeds)
+        dp_payloads = _chunks(dp_rows, x[dp_rows], DP_CHUNK_DESIGNS)
+        dp_digest = fingerprint("atlas-dp", settings, dp_stride, pickle.dumps(dp_task), x[dp_rows])
+        dp_store = _store(out, "dp", dp_digest, len(dp_payloads), fresh, log)
+        dp_frames, dp_rep = run_chunks(dp_chunk, dp_task, dp_payloads, dp_store, engine,
+                                       sizes=[len(p) for p in dp_payloads], retries=retries, progress=progress,
+                                       desc="atlas DP", unit="design")
+        dp_cols = ["dp_energy_kwh", "dp_rule_energy_kwh", "dp_gap_pct", *(f"{c}_dp_kwh" for c in names)]
+        for col in dp_cols:
+            table[col] = np.nan
+        if dp_frames:
+            d = pd.concat(dp_frames, ignore_index=True)
+            for col in dp_cols:
+                table.loc[d["row"].to_numpy(), col] = d[col].to_numpy()
+        dp_info = {"n_designs": int(dp_rows.size), "stride": dp_stride, "n_speeds": n_speeds,
+                   "energy_note": "DC-bus energy incl. the DP's transition costs (solvers.dp), summed over the cycles",
+                   "chunks": dp_rep.as_dict() | {"designs_per_chunk": DP_CHUNK_DESIGNS}}
+        if dp_rows.size:
+            r = table.loc[dp_rows, "dp_energy_kwh"].idxmin()
+            dp_info["best"] = {c: float(table.at[r, c]) for c in (*DESIGN_COLUMNS, "dp_energy_kwh",
+                                                                   "dp_rule_energy_kwh", "dp_gap_pct")}
+            dp_info["gap_pct"] = {"min": float(table.loc[dp_rows, "dp_gap_pct"].min()),
+                                  "median": float(table.loc[dp_rows, "dp_gap_pct"].median()),
+                                  "max": float(table.loc[dp_rows, "dp_gap_pct"].max())}
+
+    tmp = out / f".{TABLE}.tmp"
+    table.to_parquet(tmp, index=False)
+    os.replace(tmp, out / TABLE)
+    peaks = [r.peak_rss_mb for r in (rep, dp_rep) if r is not None and r.peak_rss_mb is not None]
+    summary = {
+        "n_designs": int(n),
+        "n_simulated": int(run.size),
+        "n_feasible": int(table.feasible.sum()),
+        "best": best,
+        "ridge": _ridge(table, best["energy_kwh"]),
+        "engine": engine_info["engine"],
+        "n_workers": engine_info["n_workers"],
+        "cluster": engine_info["cluster"],
+        "engine_start_s": engine_info["engine_start_s"],
+        "scheduler": engine_info["scheduler"],
+        "wall_s": None,
+        "points": list(points),
+        "box": box.as_dict(),
+        "cycles": names,
+        "motor_model": cfg.get("motors", "model"),
+        "measure": measure,
+        "energy_note": "energy_kwh: " + ("DC-bus (battery terminal) energy of the rule-based strategy, eq. (17)"
+                                         if measure == "terminal" else "ΔSOC × nominal pack energy"),
+        "excused_steps": dict(zip(names, objective.excused_steps.tolist(), strict=True)),
+        "marked": marks,
+        "dp": dp_info,
+        "chunks": rep.as_dict() | {"designs_per_chunk": chunk},
+        "throughput": _throughput(rep.computed_items, len(names), rep.wall_s, engine_info["n_workers"])
+        | {"includes_performance": bool(targets)},
+        "memory": {"peak_worker_rss_mb": max(peaks) if peaks else None,
+                   "worker_memory_limit_mb": engine_info["worker_memory_limit_mb"],
+                   "max_design_steps_per_call": objective.max_design_steps},
+        "files": {"table": TABLE, "figure": FIGURE if figure else None},
+    }
+    summary["wall_s"] = time.perf_counter() - started
+    (out / SUMMARY).write_text(json.dumps(jsonable(summary), indent=2, sort_keys=True) + "\n")
+    store.clear()
+    if dp:
+        ChunkStore(out / CHUNKS / "dp", dp_digest, len(dp_payloads)).clear()
+    if figure:
+        draw_atlas(table, jsonable(summary), out / FIGURE)
+    return summary
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m studies.atlas",
+        description="The design atlas: energy, constraint margins, trace misses, performance (and DP with --dp) "
+                    "over a dense (k, i1, i0) grid, on Dask or in-process; writes atlas.parquet, atlas.json and "
+                    "atlas_landscape.png.")
+    p.add_argument("--out", type=Path, default=Path("build/atlas"), help="output folder (default build/atlas)")
+    p.add_argument("--quick", action="store_true", help="10 × 10 × 10 designs (and a small DP) for a quick look")
+    p.add_argument("--points", metavar="NK,NI1,NI0",
+                   help=f"grid points along k, i1, i0 (default {','.join(map(str, DEFAULT_POINTS))})")
+    p.add_argument("--cycles", metavar="NAME,...", help="cycles (default: config study.objective_cycles)")
+    p.add_argument("--motor-model", choices=MOTOR_MODELS, help="motor loss model (default: config)")
+    p.add_argument("--measure", choices=MEASURES, default="terminal",
+                   help="energy measure: DC-bus energy (the PSO's, default) or ΔSOC × pack energy")
+    p.add_argument("--no-performance", action="store_true", help="skip the acceleration times")
+    p.add_argument("--dp", action="store_true", help="also solve the exact DP on a coarser sub-lattice")
+    p.add_argument("--dp-stride", type=int, help=f"DP on every N-th grid point per axis (default {DEFAULT_DP_STRIDE}, "
+                                                 f"--quick {QUICK_DP_STRIDE})")
+    p.add_argument("--dp-speeds", type=int, help=f"DP speed states (default: config study.dp_speeds; --quick "
+                                                 f"{QUICK_DP_SPEEDS})")
+    p.add_argument("--chunk", type=int, default=CHUNK_DESIGNS, help=f"designs per task (default {CHUNK_DESIGNS})")
+    p.add_argument("--results", type=Path, help="a reproduce_tables results.json whose PSO design is marked "
+                                                "(default: results.json beside the out folder, if any)")
+    p.add_argument("--no-figure", action="store_true", help="do not draw atlas_landscape.png")
+    add_engine_flags(p)
+    add_config_flags(p)
+    add_debug_flag(p)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    spec = engine_spec(args)
+    sets = list(args.set) + ([f"motors.model={args.motor_model}"] if args.motor_model else [])
+    cfg = load_config(args.config, sets)
+    if args.cycles:
+        names = [c.strip() for c in args.cycles.split(",") if c.strip()]
+        if not names:
+            raise InputError("--cycles: give at least one cycle name")
+        cfg = cfg.with_values({"study": {"objective_cycles": names}}, "--cycles")
+    points = parse_points(args.points) if args.points else (QUICK_POINTS if args.quick else DEFAULT_POINTS)
+    dp_stride = args.dp_stride or (QUICK_DP_STRIDE if args.quick else DEFAULT_DP_STRIDE)
+    dp_speeds = args.dp_speeds if args.dp_speeds is not None else (QUICK_DP_SPEEDS if args.quick else None)
+    results = args.results if args.results is not None else args.out.parent / "results.json"
+    if args.results is not None and not args.results.is_file():
+        raise InputError(f"--results: {args.results} not found")
+    marked = marked_designs(results)
+    try:
+        with Engine(spec) as engine:
+            summary = run_atlas(cfg, args.out, engine, points, args.measure, not args.no_performance, args.dp,
+                                dp_stride, dp_speeds, args.chunk, marked, args.retries, args.fresh,
+                                not args.no_progress, not args.no_figure)
+    except ChunkFailure as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    b, r = summary["best"], summary["ridge"]
+    print(f"atlas: {summary['n_designs']} designs ({summary['n_simulated']} within (19)-(21), "
+          f"{summary['n_feasible']} feasible) on {', '.join(summary['cycles'])} in {summary['wall_s']:.1f} s "
+          f"({summary['engine']}, {summary['n_workers']} worker(s))")
+    print(f"  best k={b['k']:.3f}, i1={b['i1']:.3f}, i0={b['i0']:.3f}: {b['energy_kwh']:.4f} kWh; ridge (0.1 %): "
+          f"{r['n_designs']} designs, k {r['k'][0]:.2f}-{r['k'][1]:.2f}, i1 {r['i1'][0]:.2f}-{r['i1'][1]:.2f}, "
+          f"i0 {r['i0'][0]:.2f}-{r['i0'][1]:.2f}")
+    print(f"  wrote {args.out / TABLE}, {args.out / SUMMARY}" + ("" if args.no_figure else f", {args.out / FIGURE}"))
+    return 0
+
+
+if __name__ == "__main__":
+    # Run the importable module's main (not __main__'s), so that the workers unpickle the chunk functions
+    # by reference to studies.atlas.
+    from studies import atlas
+
+    run_cli(atlas.main)

@@ -1,0 +1,57 @@
+"""Command-line options shared by the studies that run on an engine (``studies.atlas``, ``studies.fleet``):
+where the chunks run (serial, a Dask LocalCluster, an existing scheduler), retries, resume and progress.
+
+Kept apart from :mod:`studies.common` so that the other commands do not import Dask.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from formulations.errors import InputError
+from solvers.distributed import DEFAULT_RETRIES, EngineSpec
+
+
+def add_engine_flags(parser: argparse.ArgumentParser) -> None:
+    """``--workers N`` (a Dask LocalCluster, the default), ``--scheduler ADDRESS`` (an existing Dask cluster),
+    ``--serial`` (in-process), ``--retries``, ``--fresh`` and ``--no-progress`` (see :mod:`solvers.distributed`)."""
+    group = parser.add_argument_group("engine (results are identical on every engine)")
+    where = group.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="start a Dask LocalCluster with N worker processes (default: one per core)")
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask scheduler")
+    where.add_argument("--serial", action="store_true", help="run in this process, no Dask")
+    group.add_argument("--memory-limit", default="auto", metavar="SIZE",
+                       help="memory limit per LocalCluster worker, e.g. 4GiB (default: auto, the machine's share)")
+    group.add_argument("--retries", type=int, default=DEFAULT_RETRIES, metavar="N",
+                       help=f"further attempts of a failed chunk (default {DEFAULT_RETRIES})")
+    group.add_argument("--fresh", action="store_true",
+                       help="discard chunks left in the out folder by an interrupted run (default: resume)")
+    group.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def engine_spec(args: argparse.Namespace) -> EngineSpec:
+    """The engine chosen by :func:`add_engine_flags`' options.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options with ``workers``, ``scheduler``, ``serial`` and ``memory_limit``.
+
+    Returns
+    -------
+    EngineSpec
+        ``serial``, ``scheduler`` at the given address, or ``local`` with ``--workers`` (default: one per core).
+
+    Raises
+    ------
+    InputError
+        On ``--workers`` < 1 or ``--retries`` < 0.
+    """
+    if getattr(args, "retries", 0) < 0:
+        raise InputError(f"--retries must be ≥ 0, got {args.retries}")
+    if args.serial:
+        return EngineSpec("serial")
+    if args.scheduler:
+        return EngineSpec("scheduler", address=args.scheduler)
+    return EngineSpec("local", n_workers=args.workers, memory_limit=args.memory_limit)
