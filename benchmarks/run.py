@@ -143,6 +143,44 @@ def bench_grid(quick: bool) -> dict[str, float | None]:
             "grid_points_per_s": result.n_grid / result.elapsed_s, "grid_designs_simulated": float(result.n_simulated)}
 
 
+def bench_atlas(quick: bool) -> dict[str, float | None]:
+    """Design-atlas throughput (``studies.atlas``), designs × cycles per second: the energy phase (no
+    acceleration runs, no figure) of a 20 × 25 × 25 grid (10 × 10 × 10 with ``--quick``) over the PSO's box on
+    the objective's three cycles, in-process (``atlas_designs_cycles_per_s``) and on a Dask LocalCluster of
+    ``atlas_workers`` processes (``atlas_designs_cycles_per_s_cluster``, and per worker); cluster start-up and
+    the workers' first import are not counted (chunks of 256 designs, 32 with ``--quick``). ``atlas_identical``:
+    the two tables are equal bit for bit."""
+    import tempfile
+
+    import pandas as pd
+
+    from iotools.config import load_config
+    from solvers.distributed import Engine, EngineSpec, default_workers
+    from studies.atlas import TABLE, run_atlas
+
+    points = (10, 10, 10) if quick else (20, 25, 25)
+    workers = max(2, default_workers())
+    out: dict[str, float | None] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tables = []
+        for name, spec in (("serial", EngineSpec("serial")), ("cluster", EngineSpec("local", n_workers=workers))):
+            with Engine(spec) as engine:
+                s = run_atlas(load_config(), Path(tmp) / name, engine, points, performance=False, progress=False,
+                              figure=False, chunk=32 if quick else 256)
+            t = s["throughput"]
+            if name == "serial":
+                out["atlas_designs_cycles_per_s"] = t["designs_cycles_per_s"]
+            else:
+                out["atlas_designs_cycles_per_s_cluster"] = t["designs_cycles_per_s"]
+                out["atlas_designs_cycles_per_s_per_worker"] = t["designs_cycles_per_s_per_worker"]
+                out["atlas_workers"] = float(s["n_workers"])
+                out["atlas_peak_worker_rss_mb"] = s["memory"]["peak_worker_rss_mb"]
+            tables.append(pd.read_parquet(Path(tmp) / name / TABLE))
+        out["atlas_designs_simulated"] = float(s["n_simulated"])
+        out["atlas_identical"] = bool(tables[0].equals(tables[1]))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions and smaller runs")
@@ -155,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         "design_cycle_ms_wltc": design_cycle_ms(50, "WLTC", repeat),
         "design_cycle_ms_wltc_single_call": design_cycle_ms(1, "WLTC", repeat),
     }
-    for part in (bench_split, bench_pso, bench_dp, bench_grid):
+    for part in (bench_split, bench_pso, bench_dp, bench_grid, bench_atlas):
         out.update(part(args.quick))
     print(json.dumps({k: (round(v, 6) if isinstance(v, float) else v) for k, v in out.items()}))
     return 0

@@ -10,6 +10,7 @@ broadcasts: designs on a leading axis, time steps on the last.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 
@@ -17,8 +18,16 @@ from formulations.design import SINGLE_FINAL_DRIVE, validate_design
 from formulations.errors import InputError
 from formulations.motor import MotorModel
 
-MODE_MG1, MODE_MG2, MODE_DUAL = 0, 1, 2
-MODE_NAMES = ("mg1", "mg2", "dual")
+class Mode(IntEnum):
+    """The three operating modes of the dual-motor car; the values index per-mode arrays."""
+
+    MG1 = 0  # MG1 alone, ring locked (eqs. (1)–(2))
+    MG2 = 1  # MG2 alone, sun locked (eqs. (3)–(4))
+    DUAL = 2  # speed coupling (eqs. (5)–(6))
+
+
+MODE_MG1, MODE_MG2, MODE_DUAL = Mode.MG1, Mode.MG2, Mode.DUAL
+MODE_NAMES = tuple(m.name.lower() for m in Mode)  # ("mg1", "mg2", "dual")
 
 
 def carrier_torque_nm(wheel_torque_nm, i0, efficiency):

@@ -68,6 +68,8 @@ RULE_HYSTERESIS_GRID_KMH = (0.0, 1.0, 2.0, 4.0, 8.0)
 RULE_MIN_GAP_KMH = 0.5  # thresholds at least this far apart beyond the hysteresis band
 RULE_SEARCH_STEPS_KMH = (2.5, 1.0, 0.5, 0.25)  # pattern-search step sizes, largest first
 RULE_SEARCH_MAX_ROUNDS = 40  # moves per step size at most
+# Drivability weight of the tuning, J per mode change (not energy): the tuned rule minimises energy + this per shift.
+TUNING_SHIFT_WEIGHT_J = 1000.0
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,8 @@ class TunedRule:
         The tuned hysteresis band, km/h.
     tuning_cycles : tuple of str
         Names of the cycles the values were tuned on (information only).
+    shift_weight_j : float
+        Drivability weight per mode change the tuning used, J (information only).
     """
 
     design: tuple[float, float, float]
@@ -109,6 +113,7 @@ class TunedRule:
     mg2_max_speed_kmh: float
     hysteresis_kmh: float
     tuning_cycles: tuple[str, ...] = ()
+    shift_weight_j: float = TUNING_SHIFT_WEIGHT_J
 
     def __post_init__(self) -> None:
         if len(self.design) != 3 or not all(math.isfinite(v) and v > 0 for v in self.design):
@@ -154,12 +159,85 @@ class TunedRule:
         Returns
         -------
         dict
-            ``design`` {``k``, ``i1``, ``i0``}, the thresholds and band (km/h) and ``tuning_cycles``.
+            ``design`` {``k``, ``i1``, ``i0``}, the thresholds and band (km/h), ``tuning_cycles`` and
+            ``shift_weight_j``.
         """
         k, i1, i0 = self.design
         return {"design": {"k": k, "i1": i1, "i0": i0}, "mg1_max_speed_kmh": self.mg1_max_speed_kmh,
                 "mg2_max_speed_kmh": self.mg2_max_speed_kmh, "hysteresis_kmh": self.hysteresis_kmh,
-                "tuning_cycles": list(self.tuning_cycles)}
+                "tuning_cycles": list(self.tuning_cycles), "shift_weight_j": self.shift_weight_j}
+
+
+@dataclass(frozen=True)
+class RuleBank:
+    """The rule of Fig. 4 with its own thresholds and band for each design of a batch.
+
+    Usable as the ``strategy`` of :func:`solvers.simulate.simulate_dual` (and of the DP): it answers
+    :meth:`preferred_modes` per design and takes regeneration and split settings from ``base``. The co-design
+    PSO evaluates a whole swarm of (design, thresholds) pairs with it in one simulator call.
+
+    Attributes
+    ----------
+    base : RuleBasedStrategy
+        Regeneration, split solver and split points.
+    mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh : ndarray
+        Thresholds and band of each design, km/h, shape (n,); each row must be a valid rule (:func:`valid_rule`).
+    """
+
+    base: RuleBasedStrategy
+    mg1_max_speed_kmh: np.ndarray
+    mg2_max_speed_kmh: np.ndarray
+    hysteresis_kmh: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = np.column_stack([np.atleast_1d(np.asarray(a, dtype=float)) for a in
+                             (self.mg1_max_speed_kmh, self.mg2_max_speed_kmh, self.hysteresis_kmh)])
+        if not np.all(np.isfinite(t)) or not np.all(t[:, 0] > 0) or not np.all(t[:, 2] >= 0) or not np.all(
+                t[:, 0] + t[:, 2] < t[:, 1]):
+            raise InputError("rule bank: every row needs 0 < mg1_max_speed_kmh, hysteresis_kmh ≥ 0 and "
+                             "mg1_max_speed_kmh + hysteresis_kmh < mg2_max_speed_kmh")
+
+    @property
+    def regen(self) -> bool:
+        """Regeneration setting of ``base``."""
+        return self.base.regen
+
+    @property
+    def split(self) -> str:
+        """Split solver of ``base``."""
+        return self.base.split
+
+    @property
+    def split_points(self) -> int:
+        """Split grid of ``base``."""
+        return self.base.split_points
+
+    def preferred_modes(self, speed_kmh: np.ndarray) -> np.ndarray:
+        """Preferred mode of each design at each interval (the speed rules of Fig. 4 with each design's values).
+
+        Parameters
+        ----------
+        speed_kmh : ndarray
+            Mean speed of each interval, km/h, shape (n_steps,).
+
+        Returns
+        -------
+        ndarray of int
+            Shape (n, n_steps).
+        """
+        above1 = hysteresis_latch(speed_kmh, self.mg1_max_speed_kmh, self.hysteresis_kmh)
+        above2 = hysteresis_latch(speed_kmh, self.mg2_max_speed_kmh, self.hysteresis_kmh)
+        return np.where(above2, MODE_DUAL, np.where(above1, MODE_MG2, MODE_MG1))
+
+    def fallback_rank(self) -> np.ndarray:
+        """The fallback order of the rule (:meth:`RuleBasedStrategy.fallback_rank`).
+
+        Returns
+        -------
+        ndarray of int
+            Shape (3, 3).
+        """
+        return self.base.fallback_rank()
 
 
 def instant_successors(stage_cost_j, transition_cost_j, shift, shift_penalty_j: float = 0.0) -> np.ndarray:

@@ -55,8 +55,11 @@ def make_environment(template_dir: Path | None = None) -> jinja2.Environment:
     )
 
 
-def read_inputs(out_dir: Path, log: Callable[[str], None] = print) -> tuple[dict, dict[str, pd.DataFrame]]:
-    """``results.json`` (``{}`` if absent) and every ``tables/*.csv`` by stem."""
+def read_inputs(out_dir: Path, log: Callable[[str], None] = print,
+                atlas_dir: Path | None = None) -> tuple[dict, dict[str, pd.DataFrame]]:
+    """``results.json`` (``{}`` if absent) and every ``tables/*.csv`` by stem; plus, when a design atlas
+    (``python -m studies.atlas``) is in ``atlas_dir`` (default ``out_dir/atlas``), its table as ``atlas`` and
+    its ``atlas.json`` as ``results["atlas"]`` (optional: no atlas, no atlas figure)."""
     path = out_dir / "results.json"
     results: dict = {}
     if path.exists():
@@ -76,6 +79,14 @@ def read_inputs(out_dir: Path, log: Callable[[str], None] = print) -> tuple[dict
             frames[csv.stem] = pd.DataFrame()
         except (pd.errors.ParserError, UnicodeDecodeError) as exc:
             raise ReportBuildError(f"{csv}: cannot read the table ({exc})") from exc
+    atlas = Path(atlas_dir) if atlas_dir is not None else out_dir / "atlas"
+    if (atlas / "atlas.parquet").is_file() and (atlas / "atlas.json").is_file():
+        try:
+            frames["atlas"] = pd.read_parquet(atlas / "atlas.parquet")
+            results.setdefault("atlas", json.loads((atlas / "atlas.json").read_text()))
+        except (OSError, ValueError) as exc:
+            log(f"report: design atlas in {atlas} not read ({exc})")
+            frames.pop("atlas", None)
     return results, frames
 
 
@@ -194,10 +205,11 @@ def context(results: dict, frames: dict[str, pd.DataFrame], out_dir: Path, log: 
     return ctx, written
 
 
-def render_tex(out_dir: Path, log: Callable[[str], None] = print, template_dir: Path | None = None) -> list[Path]:
+def render_tex(out_dir: Path, log: Callable[[str], None] = print, template_dir: Path | None = None,
+               atlas_dir: Path | None = None) -> list[Path]:
     """Write the figures and ``report.tex``; returns the files written (figures first)."""
     out_dir = Path(out_dir)
-    results, frames = read_inputs(out_dir, log)
+    results, frames = read_inputs(out_dir, log, atlas_dir)
     ctx, written = context(results, frames, out_dir, log)
     template = make_environment(template_dir or TEMPLATE_DIR).get_template(MAIN_TEMPLATE)
     tex = out_dir / TEX_NAME
@@ -206,12 +218,14 @@ def render_tex(out_dir: Path, log: Callable[[str], None] = print, template_dir: 
     return [*written, tex]
 
 
-def build(out_dir: Path, pdf: bool = True, log: Callable[[str], None] = print) -> list[Path]:
+def build(out_dir: Path, pdf: bool = True, log: Callable[[str], None] = print,
+          atlas_dir: Path | None = None) -> list[Path]:
     """Render ``out_dir``'s results into figures, ``report.tex`` and, when ``pdf`` and a TeX engine is
     on PATH, ``report.pdf`` (+ ``report.log``). Returns the files written. Raises
-    :class:`ReportBuildError` (with the first LaTeX error line) if LaTeX fails; the .tex is kept."""
+    :class:`ReportBuildError` (with the first LaTeX error line) if LaTeX fails; the .tex is kept.
+    ``atlas_dir``: where a design atlas may be (default ``out_dir/atlas``)."""
     out_dir = Path(out_dir)
-    written = render_tex(out_dir, log, TEMPLATE_DIR)
+    written = render_tex(out_dir, log, TEMPLATE_DIR, atlas_dir)
     if not pdf:
         return written
     if tex_engine() is None:

@@ -14,6 +14,8 @@ from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from report.atlas_figure import draw_atlas
+
 DPI = 150
 MODE_COLOURS = {"mg1": "#4C9BE8", "mg2": "#F2A541", "dual": "#7BC67B", "stop": "#DDDDDD"}
 MOTOR_ORDER = ("mg1", "mg2", "baseline")
@@ -306,6 +308,14 @@ def speed_tracking(data: dict[str, pd.DataFrame], results: dict, path: Path) -> 
     _save(fig, path)
 
 
+def atlas_landscape(data: dict[str, pd.DataFrame], results: dict, path: Path) -> None:
+    """The design atlas (``studies.atlas``): energy landscape, feasible region, marked designs."""
+    try:
+        draw_atlas(data["atlas"], results.get("atlas") or {}, path)
+    except ValueError as exc:
+        raise FigureDataError(f"design atlas: {exc}") from exc
+
+
 BUILDERS: dict[str, Callable[[dict[str, pd.DataFrame], dict, Path], None]] = {
     "efficiency_maps": efficiency_maps,
     "operating_points": operating_points,
@@ -314,4 +324,5 @@ BUILDERS: dict[str, Callable[[dict[str, pd.DataFrame], dict, Path], None]] = {
     "convergence": convergence,
     "pareto_front": pareto_front,
     "speed_tracking": speed_tracking,
+    "atlas_landscape": atlas_landscape,
 }

@@ -335,6 +335,11 @@ FIGURES: dict[str, FigureSpec] = {f.stem: f for f in (
         r"Energy against 0--100~km/h time of the designs on the front (colour: $k$); the named designs are "
         r"circled."),
         width=r"0.75\linewidth"),
+    FigureSpec("atlas", "pso_vs_dp", "atlas_landscape", L(
+        r"The design atlas (\texttt{python -m studies.atlas}): energy above the best feasible design of a dense "
+        r"$(k, i_1, i_0)$ grid over the two single-mode total ratios (left; circled: within 0.1\,\% of the best), "
+        r"and the lowest energy over $i_1$ and over $i_0$ (grey: constraints 19--21 or the trace fail); the "
+        r"paper's and the PSO's designs are marked. Shown when the atlas was built into \texttt{build/atlas}.")),
 )}
 
 # CSV stems that are figure data only (not tables): not rendered in the appendix either.

@@ -20,6 +20,7 @@ that ran it (:attr:`RunReport.peak_rss_mb`).
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import logging
 import os
@@ -303,6 +304,8 @@ class RunReport:
         Chunks that failed every attempt: ``chunk``, ``attempts``, ``error`` (empty on success).
     wall_s : float
         Wall-clock time of the phase, s.
+    warmup_s : float
+        Of which the workers spent importing the chunk function's module, s (0 serial).
     peak_rss_mb : float or None
         Largest peak resident memory of a process that ran a chunk, MiB (None where unknown).
     """
@@ -314,6 +317,7 @@ class RunReport:
     retried: list[dict] = field(default_factory=list)
     failed: list[dict] = field(default_factory=list)
     wall_s: float = 0.0
+    warmup_s: float = 0.0
     peak_rss_mb: float | None = None
 
     def as_dict(self) -> dict:
@@ -327,6 +331,7 @@ class RunReport:
         return {"n_chunks": self.n_chunks, "computed": self.computed, "computed_items": self.computed_items,
                 "resumed": self.resumed,
                 "retried": list(self.retried), "failed": list(self.failed), "wall_s": self.wall_s,
+                "warmup_s": self.warmup_s,
                 "peak_rss_mb": self.peak_rss_mb}
 
 
@@ -453,6 +458,8 @@ def run_chunks(
     ------
     ChunkFailure
         If a chunk failed ``retries + 1`` times (raised after every other chunk is done and stored).
+    InputError
+        If the workers cannot import ``fn``'s module (the package is not installed on them).
     """
     n = len(payloads)
     if store.n_chunks != n:
@@ -503,7 +510,8 @@ def run_chunks(
                         if not failed(i, attempt, _error_line(exc)):
                             break
                         attempt += 1
-        else:
+        elif todo:
+            report.warmup_s = _warm_up(engine, fn)
             _run_dask(engine, fn, shared, payloads, todo, finished, failed)
     finally:
         bar.close()
@@ -512,6 +520,22 @@ def run_chunks(
     if report.failed:
         raise ChunkFailure(desc, report, store.directory)
     return list(frames), report
+
+
+def _import(module: str) -> None:
+    """Import a module in a worker process (the result, a module, does not travel back)."""
+    importlib.import_module(module)
+
+
+def _warm_up(engine: Engine, fn) -> float:
+    """Import ``fn``'s module on every worker (once per worker process); returns the time taken, s."""
+    started = time.perf_counter()
+    try:
+        engine.client.run(_import, fn.__module__)
+    except ImportError as exc:
+        raise InputError(f"the Dask workers cannot import {fn.__module__} ({_one_line(exc)}): install this package "
+                         "on every worker") from exc
+    return time.perf_counter() - started
 
 
 def _run_dask(engine: Engine, fn, shared, payloads, todo, finished, failed) -> None:

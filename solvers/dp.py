@@ -388,7 +388,8 @@ def _forced(cycle, vehicle, powertrain, strategy, demand, modes, w1_rows):
         return np.moveaxis(np.asarray(a).reshape(n_d, n_m, n_t), 1, -1)
 
     return (per_state(res.omega_mg1_rad_s), per_state(res.omega_mg2_rad_s),
-            per_state(res.battery_power_w * demand.dt_s), per_state(res.shortfall_w * demand.dt_s))
+            per_state((res.electrical_mg1_w + res.electrical_mg2_w) * demand.dt_s),  # motors only (no aux. load)
+            per_state(res.shortfall_w * demand.dt_s))
 
 
 def _recursion(states: DpStates, costs: TransitionCosts):
@@ -623,7 +624,8 @@ def _account(states: DpStates, path, objective, costs, rule: SimulationResult, d
     return {
         "mode": mode, "omega_mg1": w1, "omega_mg2": w2, "state": path, "objective_j": objective,
         "stage_energy_j": stage_energy, "transition_energy_j": trans_e, "penalty_j": stage_penalty + trans_p,
-        "shifts": shifts, "rule_stage_energy_j": (rule.battery_power_w * demand.dt_s).sum(axis=1),
+        "shifts": shifts,
+        "rule_stage_energy_j": ((rule.electrical_mg1_w + rule.electrical_mg2_w) * demand.dt_s).sum(axis=1),
         "rule_transition_energy_j": rule_e, "rule_penalty_j": rule_penalty + rule_p, "rule_shifts": rule_shifts,
         "states": states if keep else None,
     }
@@ -655,12 +657,14 @@ def resimulate(dp: DpResult, vehicle: Vehicle, powertrain: DualMotorPowertrain, 
     result : SimulationResult
         The re-simulation.
     dc_energy_j : ndarray
-        The simulator's terminal energy plus the transition energy of the re-simulated trajectory, J, (n,).
+        The motors' DC-bus energy of the re-simulation (the simulator's terminal energy without the vehicle's
+        auxiliary load, which is the same for every policy and left out of the DP's energies) plus the
+        transition energy of the re-simulated trajectory, J, (n,).
     """
     res = simulate_dual(dp.cycle, vehicle, powertrain, strategy, battery=battery, soc_init=soc_init,
                         policy=dp.policy(), demand=demand)
     trans_e, _, _ = trajectory_transitions(dp.costs, res.mode, res.omega_mg1_rad_s, res.omega_mg2_rad_s)
-    return res, (res.battery_power_w * res.dt_s).sum(axis=1) + trans_e
+    return res, ((res.electrical_mg1_w + res.electrical_mg2_w) * res.dt_s).sum(axis=1) + trans_e
 
 
 def evaluate_dp(

@@ -20,14 +20,16 @@ class BatchDesignProblem(Problem):
         ``evaluate(x)`` with ``x`` of shape (n, 3) returns ``(F, G)``: objectives (n, n_obj) and
         inequality constraints (n, n_constr), ``G ≤ 0`` feasible.
     lower, upper : ndarray
-        Box bounds of (k, i1, i0), shape (3,).
+        Box bounds of (k, i1, i0), shape (3,) (or of more variables, e.g. the co-design's controller
+        thresholds after them: the number of variables is ``len(lower)``).
     n_obj, n_constr : int
         Numbers of objectives and of inequality constraints.
     """
 
     def __init__(self, evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], lower: np.ndarray,
                  upper: np.ndarray, n_obj: int, n_constr: int) -> None:
-        super().__init__(n_var=3, n_obj=n_obj, n_ieq_constr=n_constr, xl=lower, xu=upper, elementwise=False)
+        super().__init__(n_var=len(lower), n_obj=n_obj, n_ieq_constr=n_constr, xl=lower, xu=upper,
+                         elementwise=False)
         self._evaluate_batch = evaluate
 
     def _evaluate(self, x, out, *args, **kwargs):

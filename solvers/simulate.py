@@ -315,7 +315,8 @@ def simulate_dual(
     # single modes' carrier-torque capacity (eqs. (1)–(4) at the envelopes; 0 beyond a motor's maximum speed) and
     # speed coupling's, only where it can be chosen: preferred, or a single mode fails
     single = single_mode_capacities_nm(k, i1, omega_c, mg1, mg2)
-    preferred = np.broadcast_to(strategy.preferred_modes(ms_to_kmh(demand.speed_ms))[None, :], shape)
+    # (n_steps,) for one rule, or (n_designs, n_steps) for a rule per design (formulations.policies.RuleBank)
+    preferred = np.broadcast_to(np.atleast_2d(strategy.preferred_modes(ms_to_kmh(demand.speed_ms))), shape)
     single_fails = driving & ~((single[0] >= torque_c) | (single[1] >= torque_c))
     need_dual = (preferred == MODE_DUAL) | single_fails
     if policy is not None:

@@ -288,7 +288,8 @@ def _ridge(table: pd.DataFrame, best_energy: float) -> dict:
 
 
 def _throughput(n_designs: int, n_cycles: int, wall_s: float, n_workers: int) -> dict:
-    """Designs × cycles simulated in this run per wall-clock second (resumed chunks not counted)."""
+    """Designs × cycles simulated in this run per wall-clock second (resumed chunks and the workers' first
+    import not counted; acceleration runs included when computed)."""
     rate = n_designs * n_cycles / wall_s if wall_s > 0 and n_designs else None
     return {"designs_cycles_per_s": rate, "designs_cycles_per_s_per_worker": rate / n_workers if rate else None,
             "designs_computed": n_designs, "cycles": n_cycles, "wall_s": wall_s}
@@ -472,7 +473,7 @@ def run_atlas(cfg: Config, out: Path, engine: Engine, points=DEFAULT_POINTS, mea
         "marked": marks,
         "dp": dp_info,
         "chunks": rep.as_dict() | {"designs_per_chunk": chunk},
-        "throughput": _throughput(rep.computed_items, len(names), rep.wall_s, engine_info["n_workers"])
+        "throughput": _throughput(rep.computed_items, len(names), rep.wall_s - rep.warmup_s, engine_info["n_workers"])
         | {"includes_performance": bool(targets)},
         "memory": {"peak_worker_rss_mb": max(peaks) if peaks else None,
                    "worker_memory_limit_mb": engine_info["worker_memory_limit_mb"],

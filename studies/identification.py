@@ -80,8 +80,8 @@ recomputes the identification and fails when the shipped default differs.
 
 The premise (the paper's Fig. 7/8 text: the single motor works mostly in the low-efficiency area at low
 torque load; the dual motors move to higher efficiency and load). For every model at its fitted values,
-on UDDS: the share of motor electrical energy (|P_el|·dt) and of motor-on points drawn at η < 80 % (eq. (23),
-both quadrants) and the load rate (|T|/T_peak, mean over motor-on points), per motor and pooled.
+on UDDS: the share of motor electrical energy (``|P_el|·dt``) and of motor-on points drawn at η < 80 % (eq. (23),
+both quadrants) and the load rate (``|T|/T_peak``, mean over motor-on points), per motor and pooled.
 
 results.json ``identification``: ``chosen_model``, ``chosen`` {model, aux_kw, loss_scale, regen},
 ``applied`` (whether this run's later studies use it), ``targets``, ``holdout_targets``, ``models[NAME]``
@@ -233,7 +233,7 @@ class Problem:
         self.target_array = np.array(list(self.targets.values()))
 
     def setup(self, theta) -> Setup:
-        """Both cars at ``theta`` = (aux_kw, *loss parameters)."""
+        """Both cars at ``theta`` = (aux_kw, loss parameters...)."""
         motors = self.candidate.motors(self.ctx, theta[1:])
         return Setup.from_motors(self.ctx, motors, self.regen, float(theta[0]) * W_PER_KW)
 
@@ -491,7 +491,7 @@ def _choose_variant(on: Fit, off: Fit, delta_pct: float) -> tuple[Fit, str]:
 def premise_rows(ctx: StudyContext, model: str, theta, regen: bool, at: str, cycle_name: str = PREMISE_CYCLE
                  ) -> list[dict]:
     """Share of motor energy and of motor-on points at η < 80 % (eq. (23)), efficiency over the cycle and load
-    rate (|T|/T_peak), single and dual car, with ``model`` at ``theta`` = (aux_kw, *loss parameters).
+    rate (``|T|/T_peak``), single and dual car, with ``model`` at ``theta`` = (aux_kw, loss parameters...).
 
     Parameters
     ----------
@@ -500,7 +500,7 @@ def premise_rows(ctx: StudyContext, model: str, theta, regen: bool, at: str, cyc
     model : str
         A candidate name.
     theta : sequence of float
-        (aux_kw, *loss parameters), e.g. a fit's values or (0, 1) for a donor as shipped.
+        (aux_kw, loss parameters...), e.g. a fit's values or (0, 1) for a donor as shipped.
     regen : bool
         Regenerative braking.
     at : str

@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         run_info = {"quick": args.quick, "seed": seed, "studies": list(results), "config_files": args.config}
         written = write_outputs(staging, results, run_info)
         try:
-            written += build_report(staging, pdf=not args.no_pdf, log=log)
+            written += build_report(staging, pdf=not args.no_pdf, log=log, atlas_dir=args.out / "atlas")
         except ReportBuildError as exc:
             report_error = exc
         _move_into(staging, args.out)

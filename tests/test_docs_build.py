@@ -1,13 +1,15 @@
-"""The documentation site (docs/) builds with Sphinx with warnings as errors.
+"""The documentation site (docs/) builds with Sphinx with warnings as errors, and the commands of
+the worked example (docs/own_car.md) run.
 
-Skipped unless the docs extra is installed (``pip install -e '.[docs]'``). The build runs on a copy
-of docs/ in a temporary folder, so it neither writes the generated API pages into the checkout
-nor races with another build there.
+The build is skipped unless the docs extra is installed (``pip install -e '.[docs]'``); it runs on
+a copy of docs/ in a temporary folder, so it neither writes the generated API pages into the
+checkout nor races with another build there.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -15,15 +17,14 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("sphinx")
-pytest.importorskip("numpydoc")
-pytest.importorskip("myst_parser")
-
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 
 
+@pytest.mark.slow  # .ci/run builds the site with -W before the tests; -m slow runs it here too
 def test_docs_build_without_warnings(tmp_path):
+    for module in ("sphinx", "numpydoc", "myst_parser"):
+        pytest.importorskip(module)
     src = tmp_path / "docs"
     shutil.copytree(DOCS, src, ignore=shutil.ignore_patterns("api", "_build", "__pycache__"))
     out = tmp_path / "html"
@@ -39,3 +40,24 @@ def test_docs_build_without_warnings(tmp_path):
         assert (out / f"{page}.html").is_file(), page
     for package in ("formulations", "solvers", "studies"):
         assert (out / "api" / f"{package}.html").is_file(), package
+
+
+@pytest.mark.slow
+def test_own_car_page_commands_run(tmp_path):
+    """Every ```bash block of docs/own_car.md, in order, in one shell, without an error.
+
+    Only that the commands work is checked, not the pasted outputs (they change with the models).
+    """
+    text = (DOCS / "own_car.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```bash\n(.*?)```", text, flags=re.S)
+    assert blocks and "cd path/to/dualmotor-study " in blocks[0]
+    work = tmp_path / "mycar"
+    script = "\n".join(["set -euo pipefail", *blocks])
+    script = script.replace("cd path/to/dualmotor-study ", f"cd '{ROOT}' ").replace("/tmp/mycar", str(work))
+    proc = subprocess.run(
+        ["bash", "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=900,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))},
+    )
+    assert proc.returncode == 0, (proc.stdout[-3000:], proc.stderr[-3000:])
+    assert "Traceback" not in proc.stdout + proc.stderr, proc.stderr[-3000:]
+    assert (work / "build-mycar" / "results.json").is_file()

@@ -124,9 +124,27 @@ def write_out_dir(path: Path, results: dict | None = None, tables: dict[str, pd.
     return path
 
 
+def write_atlas(folder: Path) -> None:
+    """A small synthetic design atlas (``studies.atlas`` output) in ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    k, i1, i0 = (a.ravel() for a in np.meshgrid(np.linspace(1.5, 4, 5), np.linspace(1, 5, 6), np.linspace(2.2, 5.8, 7),
+                                                indexing="ij"))
+    energy = 10 + (i0 * (1 + k) - 12) ** 2 / 10 + (i0 * i1 * (1 + k) / k - 11) ** 2 / 20
+    feasible = np.abs(i0 * (1 + k) - 12.5) < 3
+    pd.DataFrame({"k": k, "i1": i1, "i0": i0, "energy_kwh": energy, "simulated": feasible | (k < 2),
+                  "feasible": feasible, "mg1_ratio": i0 * (1 + k), "mg2_ratio": i0 * i1 * (1 + k) / k}
+                 ).to_parquet(folder / "atlas.parquet")
+    best = int(np.argmin(np.where(feasible, energy, np.inf)))
+    (folder / "atlas.json").write_text(json.dumps({
+        "best": {"k": k[best], "i1": i1[best], "i0": i0[best], "energy_kwh": energy[best]},
+        "ridge": {"rel_tol": 1e-3}, "marked": {"paper_optimized": {"k": 2.4, "i1": 1.8, "i0": 4.1, "mg1_ratio": 13.94,
+                                                                   "mg2_ratio": 10.455}}}))
+
+
 @pytest.fixture(scope="module")
 def full(tmp_path_factory) -> tuple[Path, list[Path]]:
     out = write_out_dir(tmp_path_factory.mktemp("full"))
+    write_atlas(out / "atlas")  # the optional design-atlas figure is drawn when an atlas is in the build
     return out, build(out, pdf=False, log=lambda s: None)
 
 

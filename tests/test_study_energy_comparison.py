@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from iotools.components import MOTOR_MODELS
 from studies.common import StudyContext
 from studies.energy_comparison import run
 
@@ -26,7 +27,7 @@ def test_table7_keys_and_consistency(result):
 def test_sensitivity_covers_models_and_regen(result):
     table = result.tables["energy_sensitivity"]
     assert set(table.regen) == {True, False}
-    assert table.motor_model.nunique() == 6
+    assert set(table.motor_model) == {m for m in MOTOR_MODELS if m != "ideal"}  # every donor, EPA/ORNL too
     # without regeneration every car needs more energy than with it
     pivot = table.pivot_table(index=["motor_model", "cycle"], columns="regen", values="single_kwh")
     assert np.all(pivot[False] > pivot[True])

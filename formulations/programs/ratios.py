@@ -41,6 +41,7 @@ from formulations.planetary import (
     mg1_mode,
     mg2_mode,
 )
+from formulations.programs import IPOPT_BASE
 from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import constraint_values
 from formulations.units import J_PER_KWH
@@ -48,8 +49,7 @@ from formulations.vehicle import Vehicle
 
 DEFAULT_CYCLES = ("NEDC", "UDDS")
 CONSTRAINT_MARGIN = 1e-7  # eqs. (19)–(21) imposed as g ≤ −margin so that IPOPT's answer passes is_feasible exactly
-IPOPT_DEFAULTS = {"tol": 1e-9, "max_iter": 500, "print_level": 0, "sb": "yes", "bound_relax_factor": 0.0,
-                  "mu_strategy": "adaptive"}
+IPOPT_DEFAULTS = {**IPOPT_BASE, "tol": 1e-9, "max_iter": 500, "bound_relax_factor": 0.0}
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ import numpy as np
 from formulations.errors import InputError
 from formulations.motor import MotorModel, evaluate_polynomial
 from formulations.planetary import coupling_mg2_speed
+from formulations.programs import IPOPT_BASE
 from formulations.programs.split_problem import SplitProblem
 from formulations.units import W_PER_KW
 
@@ -205,8 +206,7 @@ def program_data(problem: SplitProblem, size: int | None = None) -> ProgramData:
 
 
 # --------------------------------------------------------------------------- CasADi / IPOPT
-IPOPT_DEFAULTS = {"tol": 1e-10, "acceptable_tol": 1e-8, "max_iter": 200, "print_level": 0, "sb": "yes",
-                  "mu_strategy": "adaptive"}
+IPOPT_DEFAULTS = {**IPOPT_BASE, "tol": 1e-10, "acceptable_tol": 1e-8, "max_iter": 200}
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,659 @@
+"""Evaluation and tuning of the implementable policies of :mod:`formulations.policies` (``rule``, ``rule-tuned``,
+``instant``) with the simulator's physics and the DP's transition costs, and the PSO objective that designs
+ratios and controller together.
+
+Mode table (:func:`mode_table`): every interval of every design evaluated in its three policy states — MG1
+mode, MG2 mode, speed coupling at the eq. (26) optimum of that interval — exactly as
+:func:`solvers.simulate.simulate_dual` computes them (one forced-mode ``simulate_dual`` call with three rows
+per design; speed coupling from the delivered torques and the split's power function, the construction of
+:func:`solvers.dp.dp_states` with no grid states). Stage costs carry the DP's penalties (missed wheel energy,
+a single mode beyond its motor's speed, +inf for infeasible speed coupling), so a policy that minimises them
+follows the trace wherever some mode can. The split of a policy's speed-coupling state is the grid of
+:data:`POLICY_SPLIT_POINTS` points refined by golden section to :data:`POLICY_SPLIT_XTOL_RAD_S` for convex
+motor models (the same optimum as the rule's 61-point split to that tolerance, at a third of the cost; the
+configured ``split_points`` grid for map models).
+
+Accounting, like for like with the DP (:func:`path_costs`, :class:`PolicyRun`): DC-bus energy = Σ stage energy
++ Σ :func:`solvers.dp.transition_cost_j` of the trajectory from rest to rest (rotor kinetic energy through the
+motors, shift energy). A policy's trajectory is re-simulated by ``simulate_dual`` (a
+:class:`~solvers.simulate.ForcedPolicy` for ``instant``; the rule itself for ``rule`` and ``rule-tuned``) and the
+re-simulation must reproduce the table's energy (1e-9 relative). DP ≤ policy exactly: the policies' split points
+are added to the DP's states (``solve_dp(..., references=...)``).
+
+Cost (``benchmarks/run.py`` key ``policy_udds_ms``): the table is one simulator call with 3 rows per design
+plus one split solve over the speed-coupling steps, ≈ 4–5 rule-based simulations; the ``instant`` decision is a
+parallel scan (no loop over time); the rule's tuning evaluates ~10³ threshold sets on the tables, vectorised over
+designs, candidates and intervals (the only Python loops are over cycles and pattern-search rounds).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from formulations.cycle import DriveCycle
+from formulations.demand import WheelDemand, wheel_demand
+from formulations.errors import InputError
+from formulations.planetary import MODE_DUAL, DualMotorPowertrain, coupling_speed_bounds
+from formulations.policies import (
+    POLICY_NAMES,
+    POLICY_STATES,
+    RULE_SEARCH_MAX_ROUNDS,
+    RULE_SEARCH_STEPS_KMH,
+    TUNING_SHIFT_WEIGHT_J,
+    InstantPolicy,
+    TunedRule,
+    instant_path,
+    rule_candidates,
+    rule_modes,
+    rule_neighbourhood,
+    valid_rule,
+)
+from formulations.strategy import RuleBasedStrategy
+from formulations.units import J_PER_KWH, ms_to_kmh
+from formulations.vehicle import Vehicle
+from solvers.dp import (
+    DEFAULT_OVERSPEED_PENALTY_J,
+    DEFAULT_SHORTFALL_PENALTY,
+    MODE_REST,
+    DpStates,
+    TransitionCosts,
+    is_shift,
+    trajectory_transitions,
+    transition_cost_j,
+)
+from solvers.objective import DesignObjective
+from solvers.simulate import TRACE_MISS_RELATIVE, ForcedPolicy, SimulationResult, regen_without_gain, simulate_dual
+from solvers.split import SplitProblem, park_idle_sun, solve_split_grid
+
+POLICY_SPLIT_POINTS = 13  # grid of a policy's eq. (26) split before golden-section refinement (convex models)
+POLICY_SPLIT_XTOL_RAD_S = 1e-3  # final bracket of that refinement, rad/s
+_RESIM_REL = 1e-9  # re-simulation must reproduce the table's energy to this relative error
+_TUNE_CELLS = 4_000_000  # designs × candidates × intervals per vectorised evaluation of the rule (memory)
+
+
+@dataclass
+class ModeTable:
+    """The three policy states of every interval of every design on one cycle.
+
+    Attributes
+    ----------
+    states : DpStates
+        Operating points, stage energies (J, motors only), penalties (J) and missed wheel energy (J) of the states
+        MG1, MG2 and speed coupling (:data:`formulations.policies.POLICY_STATES`), arrays (n, T, 3).
+    feasible : ndarray of bool
+        The simulator's feasibility of each mode (within its motors' speeds and, when driving, delivering the
+        demand), shape (n, T, 3).
+    speed_kmh : ndarray
+        Mean speed of each interval, km/h, shape (T,).
+    dt_s : ndarray
+        Interval lengths, s, shape (T,).
+    miss_threshold_w : float
+        Shortfall above which an interval misses the trace, W (:meth:`SimulationResult.trace_miss_mask`).
+    """
+
+    states: DpStates
+    feasible: np.ndarray
+    speed_kmh: np.ndarray
+    dt_s: np.ndarray
+    miss_threshold_w: float
+
+    @property
+    def fallback(self) -> np.ndarray:
+        """Where no mode is feasible: the state of least penalised cost (the least shortfall), (n, T)."""
+        return np.argmin(self.states.stage_cost_j, axis=-1)
+
+
+def _repeat(powertrain: DualMotorPowertrain, n: int) -> DualMotorPowertrain:
+    return DualMotorPowertrain(powertrain.mg1, powertrain.mg2, np.repeat(powertrain.k, n),
+                               np.repeat(powertrain.i1, n), np.repeat(powertrain.i0, n))
+
+
+def mode_table(
+    cycle: DriveCycle,
+    vehicle: Vehicle,
+    powertrain: DualMotorPowertrain,
+    strategy: RuleBasedStrategy | None = None,
+    demand: WheelDemand | None = None,
+    shortfall_penalty: float = DEFAULT_SHORTFALL_PENALTY,
+    overspeed_penalty_j: float = DEFAULT_OVERSPEED_PENALTY_J,
+) -> ModeTable:
+    """Evaluate every interval of every design in the three policy states.
+
+    Parameters
+    ----------
+    cycle : DriveCycle
+        The cycle.
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain
+        The designs (n).
+    strategy : RuleBasedStrategy, optional
+        Regeneration rule and the sampling of the speed-coupling capacity (``split_points``).
+    demand : WheelDemand, optional
+        The cycle's wheel demand, when the caller already has it.
+    shortfall_penalty : float
+        Cost per J of missed wheel energy, J/J (as in :func:`solvers.dp.solve_dp`).
+    overspeed_penalty_j : float
+        Cost of a single mode beyond its motor's maximum speed, J per interval.
+
+    Returns
+    -------
+    ModeTable
+        The states (n, T, 3), the simulator's feasibility of each mode, the speeds and the miss threshold.
+    """
+    strategy = strategy or RuleBasedStrategy()
+    demand = demand or wheel_demand(cycle, vehicle)
+    n_d, n_t = powertrain.n_designs, demand.dt_s.size
+    shape = (n_d, n_t)
+    mg1, mg2 = powertrain.mg1, powertrain.mg2
+    k, i1, i0 = powertrain.column("k"), powertrain.column("i1"), powertrain.column("i0")
+    # one simulator call, rows MG1, MG2, speed coupling per design (NaN split: torques only, no gain test)
+    modes = np.broadcast_to(np.tile(POLICY_STATES, n_d)[:, None], (3 * n_d, n_t))
+    res = simulate_dual(cycle, vehicle, _repeat(powertrain, 3), strategy, battery=False, demand=demand,
+                        policy=ForcedPolicy(modes, np.full((3 * n_d, n_t), np.nan)), auxiliary_power_w=0.0)
+
+    def rows(a, m):  # (3n, T) -> (n, T) of state m
+        return np.asarray(a)[m::3]
+
+    t1, t2 = rows(res.torque_mg1_nm, 2), rows(res.torque_mg2_nm, 2)
+    omega_c = demand.omega_rad_s[None, :] * i0
+    lo, hi, ok = coupling_speed_bounds(k, i1, omega_c, t1, t2, mg1, mg2)
+    lo, hi = np.where(ok, lo, 0.0), np.where(ok, hi, 0.0)
+    kk, ii1 = np.broadcast_to(k, shape), np.broadcast_to(i1, shape)
+    problem = SplitProblem(mg1, mg2, kk.ravel(), ii1.ravel(), omega_c.ravel(), t1.ravel(), t2.ravel(), lo.ravel(),
+                           hi.ravel(), ok.ravel())
+    solve = np.flatnonzero(ok.ravel() & (t1.ravel() != 0.0))
+    best = np.zeros(n_d * n_t)
+    if solve.size:
+        convex = mg1.convex and mg2.convex
+        sol = solve_split_grid(problem.take(solve), n_points=POLICY_SPLIT_POINTS if convex else strategy.split_points,
+                               refine=convex, xtol_rad_s=POLICY_SPLIT_XTOL_RAD_S)
+        best[solve] = sol.omega_mg1
+    w1_dual = np.where(ok, park_idle_sun(t1, lo, hi, best.reshape(shape)), 0.0)
+    p_dual = problem.electrical_power_w(w1_dual.ravel()).reshape(shape)
+    p_dual = np.where(regen_without_gain(t1, p_dual), 0.0, p_dual)  # T_MG1 has the sign of T_c
+    w2_dual = problem.mg2_speed(w1_dual.ravel()).reshape(shape)
+
+    dt = demand.dt_s
+    w1 = np.stack([rows(res.omega_mg1_rad_s, 0), rows(res.omega_mg1_rad_s, 1), w1_dual], axis=-1)
+    w2 = np.stack([rows(res.omega_mg2_rad_s, 0), rows(res.omega_mg2_rad_s, 1), w2_dual], axis=-1)
+    power = np.stack([rows(res.electrical_mg1_w, m) + rows(res.electrical_mg2_w, m) for m in (0, 1)] + [p_dual],
+                     axis=-1)
+    energy = np.where(ok[..., None] | (np.arange(3) < 2), power, 0.0) * dt[None, :, None]
+    short_w = np.stack([rows(res.shortfall_w, m) for m in (0, 1, 2)], axis=-1)
+    shortfall = short_w * dt[None, :, None]
+    available = np.concatenate([np.ones(shape + (2,), bool), ok[..., None]], axis=-1)
+    least = np.where(available, shortfall, np.inf).min(axis=-1, keepdims=True)
+    penalty = shortfall_penalty * (shortfall - least)
+    overspeed = np.stack([mg1.max_torque_nm(w1[..., 0]) <= 0.0, mg2.max_torque_nm(w2[..., 1]) <= 0.0], axis=-1)
+    penalty[..., :2] += np.where(overspeed, overspeed_penalty_j, 0.0)
+    penalty[..., 2] = np.where(ok, penalty[..., 2], np.inf)
+    scale = max(1.0, float(np.max(np.abs(demand.power_w)))) if demand.power_w.size else 1.0
+    threshold = TRACE_MISS_RELATIVE * scale
+    feasible = (short_w <= threshold) & np.concatenate([~overspeed, ok[..., None]], axis=-1)
+    states = DpStates(POLICY_STATES.copy(), w1, w2, energy, penalty, shortfall)
+    return ModeTable(states, feasible, ms_to_kmh(demand.speed_ms), dt, threshold)
+
+
+def transition_arrays(states: DpStates, costs: TransitionCosts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Transition costs between the states of consecutive intervals, and from and to rest.
+
+    Parameters
+    ----------
+    states : DpStates
+        States (n, T, S).
+    costs : TransitionCosts
+        The DP's transition costs.
+
+    Returns
+    -------
+    between : ndarray
+        Energy plus drivability penalty from state i at t to state j at t + 1, J, shape (n, T − 1, S, S).
+    start : ndarray
+        From rest into each state of the first interval, J, shape (n, S).
+    end : ndarray
+        From each state of the last interval to rest, J, shape (n, S).
+    """
+    m, w1, w2 = states.mode, states.omega_mg1, states.omega_mg2
+    e, p = transition_cost_j(costs, m[:, None], w1[:, :-1, :, None], w2[:, :-1, :, None], m[None, :],
+                             w1[:, 1:, None, :], w2[:, 1:, None, :])
+    se, sp = transition_cost_j(costs, MODE_REST, 0.0, 0.0, m[None, :], w1[:, 0], w2[:, 0])
+    ee, ep = transition_cost_j(costs, m[None, :], w1[:, -1], w2[:, -1], MODE_REST, 0.0, 0.0)
+    return e + p, se + sp, ee + ep
+
+
+def instant_states(table: ModeTable, costs: TransitionCosts, policy: InstantPolicy | None = None) -> np.ndarray:
+    """The ``instant`` policy's state at every interval.
+
+    Parameters
+    ----------
+    table : ModeTable
+        The designs' mode table on the cycle.
+    costs : TransitionCosts
+        The transition costs the policy weighs (the DP's).
+    policy : InstantPolicy, optional
+        Its parameters (default: no extra shift penalty).
+
+    Returns
+    -------
+    ndarray of int
+        Index into ``table.states.mode`` per interval, shape (n, T).
+    """
+    policy = policy or InstantPolicy()
+    between, start, _ = transition_arrays(table.states, costs)
+    shift = is_shift(table.states.mode[:, None], table.states.mode[None, :])
+    return instant_path(table.states.stage_cost_j, between, start, shift, policy.shift_penalty_j)
+
+
+@dataclass
+class PathCost:
+    """Energy books of state trajectories on a mode table (the DP's accounting), per design (n,).
+
+    Attributes
+    ----------
+    mode : ndarray of int
+        Mode per interval, (n, T).
+    omega_mg1, omega_mg2 : ndarray
+        Motor speeds, rad/s, (n, T).
+    stage_energy_j : ndarray
+        Σ DC-bus energy of the intervals (motors), J.
+    transition_energy_j : ndarray
+        Σ rotor kinetic-energy and shift energy, rest to rest, J.
+    penalty_j : ndarray
+        Stage penalties plus drivability penalties, J.
+    shifts : ndarray of int
+        Mode changes.
+    shortfall_w : ndarray
+        Wheel power demanded but not delivered, W, (n, T).
+    """
+
+    mode: np.ndarray
+    omega_mg1: np.ndarray
+    omega_mg2: np.ndarray
+    stage_energy_j: np.ndarray
+    transition_energy_j: np.ndarray
+    penalty_j: np.ndarray
+    shifts: np.ndarray
+    shortfall_w: np.ndarray
+
+    @property
+    def dc_energy_j(self) -> np.ndarray:
+        """Stage plus transition energy, J, (n,)."""
+        return self.stage_energy_j + self.transition_energy_j
+
+
+def path_costs(table: ModeTable, path: np.ndarray, costs: TransitionCosts) -> PathCost:
+    """The energy books of state trajectories on a mode table.
+
+    Parameters
+    ----------
+    table : ModeTable
+        The mode table.
+    path : ndarray of int
+        State index per interval, shape (n, T).
+    costs : TransitionCosts
+        Transition costs.
+
+    Returns
+    -------
+    PathCost
+        Per design: stage energy, transition energy, penalties (J), shifts; per interval: modes, speeds, shortfall.
+    """
+    s = table.states
+
+    def take(a):
+        return np.take_along_axis(a, path[..., None], axis=2)[..., 0]
+
+    mode = s.mode[path]
+    w1, w2 = take(s.omega_mg1), take(s.omega_mg2)
+    trans_e, trans_p, shifts = trajectory_transitions(costs, mode, w1, w2)
+    return PathCost(mode, w1, w2, take(s.stage_energy_j).sum(axis=1), trans_e, take(s.stage_penalty_j).sum(axis=1)
+                    + trans_p, shifts, take(s.shortfall_j) / table.dt_s[None, :])
+
+
+def _rule_objective(tables: Sequence[ModeTable], arrays, thresholds: np.ndarray, shift_weight_j: float = 0.0
+                    ) -> np.ndarray:
+    """DP objective (stage cost + transitions, rest to rest) of the rule's path for candidate threshold sets plus
+    ``shift_weight_j`` per mode change, summed over the tables' cycles: thresholds (n, c, 3) -> (n, c), J."""
+    n, c = thresholds.shape[:2]
+    total = np.zeros((n, c))
+    for table, (between, start, end) in zip(tables, arrays, strict=True):
+        n_t = table.dt_s.size
+        per = max(1, _TUNE_CELLS // max(1, n * n_t))
+        rows = np.arange(n)[:, None, None]
+        cost = table.states.stage_cost_j
+        for lo in range(0, c, per):
+            th = thresholds[:, lo:lo + per]
+            m = rule_modes(table.speed_kmh, th[..., 0], th[..., 1], th[..., 2], table.feasible, table.fallback)
+            t = np.arange(n_t)[None, None, :]
+            value = cost[rows, t, m].sum(axis=-1)
+            if n_t > 1:
+                value += between[rows, t[..., :-1], m[..., :-1], m[..., 1:]].sum(axis=-1)
+            value += start[rows[..., 0], m[..., 0]] + end[rows[..., 0], m[..., -1]]
+            if shift_weight_j:
+                value += shift_weight_j * (m[..., 1:] != m[..., :-1]).sum(axis=-1)
+            total[:, lo:lo + per] += value
+    return total
+
+
+def tune_rule_on_tables(tables: Sequence[ModeTable], costs: TransitionCosts, designs,
+                        cycle_names: Sequence[str] = (), shift_weight_j: float = TUNING_SHIFT_WEIGHT_J,
+                        start=None) -> tuple[list[TunedRule], np.ndarray]:
+    """Tune the rule's thresholds and hysteresis for each design on its mode tables (policy ``rule-tuned``).
+
+    Parameters
+    ----------
+    tables : sequence of ModeTable
+        The designs' tables on the tuning cycles (same n designs in each).
+    costs : TransitionCosts
+        The transition costs (the DP's).
+    designs : array_like
+        ``[k, i1, i0]`` of the n designs, shape (n, 3).
+    cycle_names : sequence of str
+        Names of the tuning cycles (recorded in the result).
+    shift_weight_j : float
+        Drivability weight per mode change added to the objective, J (not energy).
+    start : array_like, optional
+        Extra starting candidates per design (e.g. thresholds a co-design PSO found), km/h, shape (n, m, 3).
+
+    Returns
+    -------
+    tuned : list of TunedRule
+        One per design.
+    objective_j : ndarray
+        The tuned rule's DP objective plus the drivability weight of its shifts, summed over the cycles (on the
+        tables), J, shape (n,).
+
+    Notes
+    -----
+    Deterministic: the coarse grid of :func:`formulations.policies.rule_candidates` (~10³ sets) and ``start``,
+    then a pattern search from the best set with steps :data:`formulations.policies.RULE_SEARCH_STEPS_KMH` (move
+    to the best of the 26 neighbours while it improves; ties keep the centre). The rule's path on a table is the
+    simulator's rule path (preferred mode if feasible, else the fallback order) except where no mode is
+    feasible, where the table takes the least-shortfall state; the tuned rule is then simulated by
+    ``simulate_dual`` itself. The weight trades a little energy for drivability: with
+    :data:`~formulations.policies.TUNING_SHIFT_WEIGHT_J` (1000 J ≈ 0.3 Wh per mode change) the tuned rule stays
+    below 1.5 × the DP's shifts per km on the study's cycles, where a weight of 0–500 J does not on some designs
+    (up to 1.9 ×), at a price of ≤ 0.15 % of the DP's energy.
+    """
+    x = np.atleast_2d(np.asarray(designs, dtype=float))
+    n = x.shape[0]
+    arrays = [transition_arrays(t.states, costs) for t in tables]
+    coarse = rule_candidates()
+    grid = np.broadcast_to(coarse[None], (n,) + coarse.shape)
+    if start is not None:
+        extra = np.asarray(start, dtype=float).reshape(n, -1, 3)
+        grid = np.concatenate([grid, np.where(valid_rule(extra)[..., None], extra, grid[:, :1])], axis=1)
+    obj = _rule_objective(tables, arrays, grid, shift_weight_j)
+    pick = np.argmin(obj, axis=1)
+    centre, value = grid[np.arange(n), pick], obj[np.arange(n), pick]
+    for step in RULE_SEARCH_STEPS_KMH:
+        for _ in range(RULE_SEARCH_MAX_ROUNDS):
+            cand, valid = rule_neighbourhood(centre, step)
+            safe = np.where(valid[..., None], cand, centre[:, None, :])  # invalid sets: evaluate the centre
+            o = np.where(valid, _rule_objective(tables, arrays, safe, shift_weight_j), np.inf)
+            j = np.argmin(o, axis=1)
+            better = o[np.arange(n), j] < value
+            if not better.any():
+                break
+            centre = np.where(better[:, None], cand[np.arange(n), j], centre)
+            value = np.where(better, o[np.arange(n), j], value)
+    names = tuple(cycle_names)
+    tuned = [TunedRule(tuple(float(v) for v in x[i]), float(centre[i, 0]), float(centre[i, 1]), float(centre[i, 2]),
+                       names, float(shift_weight_j)) for i in range(n)]
+    return tuned, value
+
+
+def tune_rule(cycles: Sequence[DriveCycle], vehicle: Vehicle, powertrain: DualMotorPowertrain,
+              strategy: RuleBasedStrategy | None = None, costs: TransitionCosts | None = None,
+              shift_weight_j: float = TUNING_SHIFT_WEIGHT_J, start=None) -> list[TunedRule]:
+    """Tune the rule for every design of ``powertrain`` on ``cycles``.
+
+    Parameters
+    ----------
+    cycles : sequence of DriveCycle
+        The tuning cycles.
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain
+        The designs.
+    strategy : RuleBasedStrategy, optional
+        Regeneration and split settings.
+    costs : TransitionCosts, optional
+        Transition costs (default :meth:`TransitionCosts.for_powertrain`).
+    shift_weight_j : float
+        Drivability weight per mode change, J.
+    start : array_like, optional
+        Extra starting candidates per design, km/h, shape (n, m, 3).
+
+    Returns
+    -------
+    list of TunedRule
+        One per design (:func:`tune_rule_on_tables`).
+    """
+    if not cycles:
+        raise InputError("tune_rule: give at least one tuning cycle")
+    costs = costs or TransitionCosts.for_powertrain(powertrain)
+    tables = [mode_table(c, vehicle, powertrain, strategy) for c in cycles]
+    designs = np.column_stack([powertrain.k, powertrain.i1, powertrain.i0])
+    return tune_rule_on_tables(tables, costs, designs, [c.name for c in cycles], shift_weight_j, start)[0]
+
+
+@dataclass
+class PolicyRun:
+    """A policy simulated on one cycle for n designs, with the DP's transition accounting.
+
+    Attributes
+    ----------
+    name : str
+        The policy (:data:`formulations.policies.POLICY_NAMES`).
+    result : SimulationResult
+        The simulation (battery as asked).
+    strategy : RuleBasedStrategy
+        The rule used (``rule-tuned``: with the tuned thresholds; ``instant``: regeneration settings only).
+    transition_energy_j : ndarray
+        Rotor kinetic-energy and shift energy of the trajectory, rest to rest, J, (n,).
+    drivability_penalty_j : ndarray
+        Drivability penalty of its shifts, J, (n,).
+    shifts : ndarray of int
+        Mode changes, (n,).
+    tuned : TunedRule or None
+        The tuned values (``rule-tuned``).
+    table_rel_error : float or None
+        ``instant``: largest relative difference between the table's and the re-simulated stage energy.
+    """
+
+    name: str
+    result: SimulationResult
+    strategy: RuleBasedStrategy
+    transition_energy_j: np.ndarray
+    drivability_penalty_j: np.ndarray
+    shifts: np.ndarray
+    tuned: TunedRule | None = None
+    table_rel_error: float | None = None
+
+    @property
+    def dc_energy_j(self) -> np.ndarray:
+        """Battery terminal energy of the simulation plus the transition energy, J, (n,)."""
+        return (self.result.battery_power_w * self.result.dt_s).sum(axis=1) + self.transition_energy_j
+
+    @property
+    def dc_energy_kwh(self) -> np.ndarray:
+        """:attr:`dc_energy_j` in kWh, (n,)."""
+        return self.dc_energy_j / J_PER_KWH
+
+    @property
+    def shifts_per_km(self) -> np.ndarray:
+        """Mode changes per km of the cycle, 1/km, (n,)."""
+        km = self.result.cycle.distance_km
+        return self.shifts / km if km > 0 else np.zeros(self.shifts.shape)
+
+    def trajectory(self) -> ForcedPolicy:
+        """The simulated control, for :func:`solvers.dp.solve_dp` ``references``.
+
+        Returns
+        -------
+        ForcedPolicy
+            Modes (n, T) and ω_MG1 (rad/s) of the simulation.
+        """
+        return ForcedPolicy(self.result.mode.copy(), self.result.omega_mg1_rad_s.copy())
+
+    def summary(self, design: int = 0) -> dict:
+        """``studies.evaluate --json`` keys of one design plus the policy's.
+
+        Parameters
+        ----------
+        design : int
+            Row of the design.
+
+        Returns
+        -------
+        dict
+            :meth:`SimulationResult.summary` plus ``strategy``, ``dc_energy_kwh`` (terminal + transitions, kWh),
+            ``transition_kwh``, ``shifts``, ``shifts_per_km`` and, for ``rule-tuned``, ``tuned``.
+        """
+        out = self.result.summary(design)
+        out.update({
+            "strategy": self.name,
+            "dc_energy_kwh": float(self.dc_energy_kwh[design]),
+            "transition_kwh": float(self.transition_energy_j[design] / J_PER_KWH),
+            "shifts": int(self.shifts[design]),
+            "shifts_per_km": float(self.shifts_per_km[design]),
+        })
+        if self.tuned is not None:
+            out["tuned"] = self.tuned.as_dict()
+        return out
+
+
+def run_policy(
+    name: str,
+    cycle: DriveCycle,
+    vehicle: Vehicle,
+    powertrain: DualMotorPowertrain,
+    strategy: RuleBasedStrategy | None = None,
+    *,
+    tuned: TunedRule | None = None,
+    instant: InstantPolicy | None = None,
+    costs: TransitionCosts | None = None,
+    battery=True,
+    soc_init: float = 0.9,
+    demand: WheelDemand | None = None,
+) -> PolicyRun:
+    """Simulate a policy on a cycle with the simulator's physics and the DP's transition costs.
+
+    Parameters
+    ----------
+    name : str
+        ``rule``, ``rule-tuned`` or ``instant``.
+    cycle : DriveCycle
+        The cycle.
+    vehicle : Vehicle
+        The vehicle.
+    powertrain : DualMotorPowertrain
+        The designs.
+    strategy : RuleBasedStrategy, optional
+        The configured rule (regeneration, split; the thresholds of ``rule``).
+    tuned : TunedRule, optional
+        ``rule-tuned``: the tuned thresholds (applied to every design of the call).
+    instant : InstantPolicy, optional
+        ``instant``: its parameters.
+    costs : TransitionCosts, optional
+        Transition costs (default :meth:`TransitionCosts.for_powertrain`).
+    battery : bool or BatteryPack
+        As in :func:`~solvers.simulate.simulate_dual`.
+    soc_init : float
+        Initial SOC, 0–1.
+    demand : WheelDemand, optional
+        The cycle's wheel demand, when the caller already has it.
+
+    Returns
+    -------
+    PolicyRun
+        The simulation and its transition accounting.
+
+    Raises
+    ------
+    InputError
+        For an unknown policy, or ``rule-tuned`` without tuned values.
+    RuntimeError
+        If the re-simulated ``instant`` trajectory does not reproduce the table's energy (1e-9 relative).
+    """
+    if name not in POLICY_NAMES:
+        raise InputError(f"unknown policy {name!r}; choose one of {', '.join(POLICY_NAMES)}")
+    strategy = strategy or RuleBasedStrategy()
+    costs = costs or TransitionCosts.for_powertrain(powertrain)
+    demand = demand or wheel_demand(cycle, vehicle)
+    rel = None
+    if name == "instant":
+        table = mode_table(cycle, vehicle, powertrain, strategy, demand)
+        pc = path_costs(table, instant_states(table, costs, instant), costs)
+        policy = ForcedPolicy(pc.mode, np.where(pc.mode == MODE_DUAL, pc.omega_mg1, 0.0))
+        res = simulate_dual(cycle, vehicle, powertrain, strategy, battery=battery, soc_init=soc_init, policy=policy,
+                            demand=demand)
+        motors_j = ((res.electrical_mg1_w + res.electrical_mg2_w) * res.dt_s).sum(axis=1)
+        rel = float(np.max(np.abs(motors_j - pc.stage_energy_j) / np.maximum(np.abs(pc.stage_energy_j), 1.0)))
+        if rel > _RESIM_REL:
+            raise RuntimeError(f"instant policy on {cycle.name}: re-simulation differs from the table by {rel:.3g}")
+        used = strategy
+    else:
+        if name == "rule-tuned":
+            if tuned is None:
+                raise InputError("policy rule-tuned needs tuned thresholds (tune_rule or [strategy.tuned])")
+            used = tuned.strategy(strategy)
+        else:
+            used = strategy
+        res = simulate_dual(cycle, vehicle, powertrain, used, battery=battery, soc_init=soc_init, demand=demand)
+    trans_e, trans_p, shifts = trajectory_transitions(costs, res.mode, res.omega_mg1_rad_s, res.omega_mg2_rad_s)
+    return PolicyRun(name, res, used, trans_e, trans_p, shifts, tuned if name == "rule-tuned" else None, rel)
+
+
+@dataclass
+class PolicyObjective(DesignObjective):
+    """The PSO objective (eqs. (16)–(21)) with the ``rule`` or the ``instant`` policy, charged the transition costs.
+
+    Energy = the motors' DC-bus energy under the policy *including* the DP's transition costs, summed over the
+    cycles, kWh (the rule-based :class:`~solvers.objective.DesignObjective` has no transition costs; the auxiliary
+    load, the same for every design and policy, is left out); constraints as there (the trace-miss constraint from
+    the policy's own shortfall). Only ``measure="terminal"``. The ``rule-tuned`` policy, whose thresholds must be
+    re-optimised with the design, has its own objective over (design, thresholds):
+    :class:`solvers.codesign.CodesignObjective`.
+
+    Attributes
+    ----------
+    policy : str
+        ``rule`` or ``instant``.
+    instant : InstantPolicy
+        Parameters of ``instant``.
+    """
+
+    policy: str = "instant"
+    instant: InstantPolicy = field(default_factory=InstantPolicy)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.policy not in ("rule", "instant"):
+            raise InputError(f"policy objective: policy must be rule or instant, got {self.policy!r} (rule-tuned: "
+                             "solvers.codesign.CodesignObjective)")
+        if self.measure != "terminal":
+            raise InputError("policy objective: only measure='terminal' (DC-bus energy incl. transitions)")
+
+    def _simulate(self, cycle: DriveCycle, demand: WheelDemand, excused: np.ndarray, x: np.ndarray):
+        powertrain = DualMotorPowertrain(self.mg1, self.mg2, x[:, 0], x[:, 1], x[:, 2])
+        costs = TransitionCosts.for_powertrain(powertrain)
+        if self.policy == "rule":
+            res = simulate_dual(cycle, self.vehicle, powertrain, self.strategy, battery=False, demand=demand,
+                                auxiliary_power_w=0.0)
+            trans, _, _ = trajectory_transitions(costs, res.mode, res.omega_mg1_rad_s, res.omega_mg2_rad_s)
+            energy_j = (res.battery_power_w * res.dt_s).sum(axis=1) + trans
+            miss, shortfall = res.trace_miss_mask(), res.shortfall_w
+        else:
+            table = mode_table(cycle, self.vehicle, powertrain, self.strategy, demand)
+            pc = path_costs(table, instant_states(table, costs, self.instant), costs)
+            energy_j, shortfall = pc.dc_energy_j, pc.shortfall_w
+            miss = shortfall > table.miss_threshold_w
+        counted = miss & ~excused[None, :]
+        missed_kwh = (np.where(counted, shortfall, 0.0) * demand.dt_s).sum(axis=1) / J_PER_KWH
+        return energy_j / J_PER_KWH, missed_kwh, miss.sum(axis=1)
