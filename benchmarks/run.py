@@ -17,10 +17,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without install
 
 from formulations.demand import wheel_demand  # noqa: E402
-from formulations.motor import MG1_SPEC, MG2_SPEC  # noqa: E402
 from formulations.planetary import DualMotorPowertrain  # noqa: E402
-from formulations.vehicle import Vehicle  # noqa: E402
 from iotools.components import make_motor  # noqa: E402
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle  # noqa: E402
 from iotools.cycles import load_cycle  # noqa: E402
 from solvers.simulate import simulate_dual  # noqa: E402
 
@@ -43,7 +42,7 @@ def random_designs(n: int, seed: int = 0) -> np.ndarray:
 def design_cycle_ms(n_designs: int, cycle: str, repeat: int) -> float:
     """Wall ms per design for one ``simulate_dual`` call with ``n_designs`` designs (rule-based +
     grid split, battery included)."""
-    vehicle = Vehicle()
+    vehicle = paper_vehicle()
     mg1, mg2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
     d = random_designs(n_designs)
     powertrain = DualMotorPowertrain(mg1, mg2, d[:, 0], d[:, 1], d[:, 2])
@@ -67,7 +66,7 @@ def bench_split(quick: bool) -> dict[str, float | None]:
     from solvers import split_programs
     from solvers.split import build_split_problem, solve_split_grid
 
-    vehicle = Vehicle()
+    vehicle = paper_vehicle()
     mg1, mg2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
     cycle = load_cycle("UDDS")
     demand = wheel_demand(cycle, vehicle)
@@ -114,7 +113,7 @@ def bench_dp(quick: bool) -> dict[str, float | None]:
     from formulations.strategy import RuleBasedStrategy
     from solvers.dp import TransitionCosts, _recursion, dp_states, solve_dp
 
-    vehicle = Vehicle()
+    vehicle = paper_vehicle()
     powertrain = DualMotorPowertrain(make_motor(MG1_SPEC), make_motor(MG2_SPEC), d.k, d.i1, d.i0)
     cycle = load_cycle("UDDS")
     demand = wheel_demand(cycle, vehicle)
@@ -181,10 +180,32 @@ def bench_atlas(quick: bool) -> dict[str, float | None]:
     return out
 
 
+FASTSIM_BEV = "2022_Renault_Zoe_ZE50_R135.yaml"  # the BEV of FASTSim 3.1's own examples and tests
+
+
+def bench_fastsim(design_ms: float, repeat: int) -> dict[str, float | None]:
+    """FASTSim 3.1's BEV on UDDS in the same run (``--fastsim``; optional extra ``bench``): the vehicle
+    :data:`FASTSIM_BEV` and the cycle ``udds.csv`` of its resources, ``save_interval`` None (only the final
+    state kept, FASTSim's fastest set-up), one ``SimDrive.run()`` per call, best of the repeats.
+    ``fastsim_ratio`` = FASTSim ms / ``design_cycle_ms`` (one design of ours on UDDS, 50 per call); all
+    ``null`` when fastsim is not installed."""
+    try:
+        import fastsim  # optional extra: pip install -e '.[bench]'
+    except ImportError:
+        return {"fastsim_udds_ms": None, "fastsim_ratio": None}
+    veh = fastsim.Vehicle.from_resource(FASTSIM_BEV)
+    veh.set_save_interval(None)
+    cyc = fastsim.Cycle.from_resource("udds.csv")
+    ms = 1e3 * best_of(lambda: fastsim.SimDrive(veh, cyc).run(), repeat)
+    return {"fastsim_udds_ms": ms, "fastsim_ratio": ms / design_ms}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions and smaller runs")
     parser.add_argument("--json", action="store_true", help="print one JSON line (the default output)")
+    parser.add_argument("--fastsim", action="store_true",
+                        help="also time FASTSim 3.1's BEV on UDDS and print the ratio (pip install -e '.[bench]')")
     args = parser.parse_args(argv)
     repeat = 3 if args.quick else 10
     out: dict[str, float | None] = {
@@ -193,6 +214,8 @@ def main(argv: list[str] | None = None) -> int:
         "design_cycle_ms_wltc": design_cycle_ms(50, "WLTC", repeat),
         "design_cycle_ms_wltc_single_call": design_cycle_ms(1, "WLTC", repeat),
     }
+    if args.fastsim:
+        out.update(bench_fastsim(out["design_cycle_ms"], repeat))
     for part in (bench_split, bench_pso, bench_dp, bench_grid, bench_atlas):
         out.update(part(args.quick))
     print(json.dumps({k: (round(v, 6) if isinstance(v, float) else v) for k, v in out.items()}))

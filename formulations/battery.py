@@ -37,9 +37,9 @@ class BatteryPack:
     """
 
     cell: CellData
-    n_series: int = 98
-    capacity_ah: float = 145.0
-    nominal_voltage_v: float = 360.0
+    n_series: int
+    capacity_ah: float
+    nominal_voltage_v: float
 
     def __post_init__(self) -> None:
         if self.n_series < 1 or self.capacity_ah <= 0 or self.nominal_voltage_v <= 0:

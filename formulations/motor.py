@@ -102,9 +102,6 @@ class MotorSpec:
 
 
 # The paper's motors: Table 1 (single-motor baseline) and Table 6 (MG1, MG2).
-BASELINE_SPEC = MotorSpec("baseline", 40e3, 80e3, 116.0, 230.0, 3300.0, 10000.0, rotor_inertia_kg_m2=0.05)
-MG1_SPEC = MotorSpec("MG1", 15e3, 30e3, 70.0, 145.0, 2000.0, 6200.0, rotor_inertia_kg_m2=0.02)
-MG2_SPEC = MotorSpec("MG2", 30e3, 60e3, 95.0, 190.0, 3000.0, 7500.0, rotor_inertia_kg_m2=0.04)
 
 
 def torque_at_power_nm(power_w, speed_rpm):

@@ -18,6 +18,7 @@ from formulations.design import SINGLE_FINAL_DRIVE, validate_design
 from formulations.errors import InputError
 from formulations.motor import MotorModel
 
+
 class Mode(IntEnum):
     """The three operating modes of the dual-motor car; the values index per-mode arrays."""
 

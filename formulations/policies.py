@@ -21,30 +21,40 @@ PSO objective :class:`solvers.policies.PolicyObjective`):
 ``instant``
     A policy without thresholds (:class:`InstantPolicy`, :func:`instant_path`): at each interval, the state
     (MG1 mode, MG2 mode, or speed coupling at the eq. (26) optimum of that interval) that minimises the
-    interval's DC-bus energy *plus the transition cost from the state the powertrain is in* (rotor kinetic
-    energy through the motors and the shift energy, :func:`solvers.dp.transition_cost_j`, the terms the DP
-    charges) plus an optional drivability penalty per shift (``shift_penalty_j``, default 0).
+    interval's DC-bus energy plus the cost of getting there from the state the powertrain is in — the DP's own
+    transition cost (rotor kinetic energy through the motors, shift energy; :func:`solvers.dp.transition_cost_j`)
+    *with the rotors' kinetic energy counted as energy stored, not spent* (:func:`instant_path`): from
+    the cost ``max(ΔE/η, ΔE·η)`` of a kinetic-energy change ΔE the decision subtracts ``κ·ΔE`` (κ = 1), so it
+    sees the conversion loss ``(1/η − 1)·ΔE`` spinning up and ``(1 − η)·|ΔE|`` spinning down, plus the shift
+    energy, plus an optional drivability penalty per shift (``shift_penalty_j``, default 0).
+
+Why the stored-energy term: over a cycle from rest to rest the ΔE terms telescope to zero, so the subtraction
+changes no trajectory's total cost (it is a potential, the rotors' kinetic energy, added to the stage costs — the
+DP's optimum is unchanged), but it moves the cost of a shift to where the energy is lost. Charged the raw
+transition cost, a myopic decision pays the whole ΔE/η of spinning a rotor up at the moment of a shift and none
+of the ΔE·η it returns later, so it clings to the current mode: on the identified motor model it hardly ever
+uses MG2 mode, which the DP uses for a sixth of the moving time, and loses ≈ 1 % to the DP (≈ 0.65 % without
+any transition term, with ≈ 3 × the DP's shifts). With the stored-energy valuation it stays within ≈ 0.1–0.3 %
+of the DP on every cycle tried, threshold-free and with no parameter fitted to any cycle (κ = 1 is the energy's
+face value; κ = η or 1/η, the other natural choices, are slightly worse).
 
 Why ``instant`` and not a lookup extracted from DP solutions over (speed, demand): a lookup is a table per
-design (the PSO would need DP solutions of every candidate design to build it) and per cycle family (it
-learns the tuning cycles' joint distribution of speed and demand, so it extrapolates badly to a trip outside
-the study), while the instantaneous minimisation needs no training data and nothing but the physics the
-simulator and the DP share. What makes it near-optimal here is the transition term: the DP's advantage over
-the per-step optimum is exactly the rotor kinetic energy and shift costs, and those are known causally — the
-cost of going from the current state to each candidate state of interval k is available at k. Without the
-term (the per-step optimum of the stage energy alone) the policy chatters (≈ 17 shifts/km on UDDS against the
-DP's ≈ 4) and loses ≈ 0.8 % to the DP; with it it shifts less often than the DP and stays within a few
-tenths of a per cent on the study's cycles (``controller`` study). A dwell time was tried and is not
-needed: the transition term already suppresses chattering (it never bound on the study's cycles), so the
-policy has no dwell parameter. ``shift_penalty_j`` (J per mode change, not charged as energy) is the one
-knob, for drivability; at 0 the policy has no parameter at all and needs no tuning.
+design (the PSO would need DP solutions of every candidate design to build it) and per cycle family (it learns
+the tuning cycles' joint distribution of speed and demand, so it extrapolates badly to a trip outside the
+study), while the instantaneous minimisation needs no training data and nothing but the physics the simulator
+and the DP share. A dwell time was tried and rejected: the policy already shifts at about the DP's rate
+(0.8–1.4 × its shifts per km on the study's cycles), and a 3 s minimum dwell costs 0.1–0.8 % of energy without
+removing its typical extra shift (dual → MG2 → MG1 at the start of a deceleration, where the DP goes to MG1
+directly — a hold only delays the second shift); the shift penalty is the knob for drivability (0 J by
+default; the ``controller`` study reports the shifts per km beside the DP's).
 
-The forward pass of ``instant`` is sequential in principle (the decision at k depends on the state at
-k − 1), but with three states per interval the decision at k is a map ``f_k`` of the previous state, known
-for all k at once (one vectorised argmin over (design, interval, previous state, next state)); the
-trajectory ``m_k = f_k(m_{k−1})`` is then the prefix composition of these maps, computed by a parallel
-(Hillis–Steele) scan in ⌈log2 T⌉ vectorised steps (:func:`instant_path`) — no Python loop over time. It is
-identical to the sequential forward pass (tests/test_policies.py).
+The forward pass of ``instant`` is sequential (the decision at k depends on the state at k − 1), but with three
+states per interval the decision at k is a map ``f_k`` of the previous state, known for all k at once (one
+vectorised argmin over (design, interval, previous state, next state)); the trajectory ``m_k = f_k(m_{k−1})`` is
+then a loop over the intervals that moves one number per design (:func:`compose_path`), vectorised across designs.
+
+``rule-tuned``'s drivability: the tuning minimises energy plus :data:`TUNING_SHIFT_WEIGHT_J` per mode change
+(:func:`solvers.policies.tune_rule_on_tables`).
 """
 
 from __future__ import annotations
@@ -56,7 +66,7 @@ import numpy as np
 
 from formulations.errors import InputError
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2
-from formulations.strategy import RuleBasedStrategy
+from formulations.strategy import FALLBACK_ORDER, RuleBasedStrategy
 
 POLICY_NAMES = ("rule", "rule-tuned", "instant")  # implementable strategies; ``dp`` is the benchmark, not causal
 POLICY_STATES = np.array([MODE_MG1, MODE_MG2, MODE_DUAL])  # the states of a policy's interval, in table order
@@ -80,14 +90,19 @@ class InstantPolicy:
     ----------
     shift_penalty_j : float
         Drivability penalty per mode change in the decision, J, ≥ 0 (not charged as energy; 0 by default).
+    stored_energy_value : float
+        κ, the value of the rotors' kinetic energy in the decision, ≥ 0 (1: the energy's face value; 0: the raw
+        transition cost, the myopic variant).
     """
 
     shift_penalty_j: float = 0.0
+    stored_energy_value: float = 1.0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.shift_penalty_j) and self.shift_penalty_j >= 0):
-            raise InputError(f"instant policy: shift_penalty_j must be a finite number ≥ 0, got "
-                             f"{self.shift_penalty_j!r}")
+        for name in ("shift_penalty_j", "stored_energy_value"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InputError(f"instant policy: {name} must be a finite number ≥ 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -240,81 +255,24 @@ class RuleBank:
         return self.base.fallback_rank()
 
 
-def instant_successors(stage_cost_j, transition_cost_j, shift, shift_penalty_j: float = 0.0) -> np.ndarray:
-    """The ``instant`` decision at every interval as a map of the previous state.
-
-    Parameters
-    ----------
-    stage_cost_j : ndarray
-        Cost of each state at each interval (DC-bus energy plus penalties), J, shape (n, T, S).
-    transition_cost_j : ndarray
-        Cost of going from state i at interval t to state j at t + 1 (energy plus drivability penalty), J,
-        shape (n, T − 1, S, S).
-    shift : ndarray of bool
-        ``shift[i, j]``: going from state i to state j is a mode change, shape (S, S).
-    shift_penalty_j : float
-        Extra decision cost per mode change, J, ≥ 0.
-
-    Returns
-    -------
-    ndarray of int
-        ``succ[:, t, i]``: the state chosen at interval t + 1 when the state at t is i, shape (n, T − 1, S);
-        ties go to the lower state index.
-    """
-    q = (np.asarray(transition_cost_j, dtype=float) + shift_penalty_j * np.asarray(shift, dtype=float)
-         + np.asarray(stage_cost_j, dtype=float)[:, 1:, None, :])
-    return np.argmin(q, axis=-1)
-
-
-def compose_path(first: np.ndarray, successors: np.ndarray) -> np.ndarray:
-    """Trajectory ``m_0 = first``, ``m_t = succ_t(m_{t−1})`` by a parallel prefix composition of the maps.
-
-    Parameters
-    ----------
-    first : ndarray of int
-        State of the first interval of each row, shape (n,).
-    successors : ndarray of int
-        Maps of the previous state, shape (n, T − 1, S) (:func:`instant_successors`).
-
-    Returns
-    -------
-    ndarray of int
-        The state of every interval, shape (n, T).
-
-    Notes
-    -----
-    Hillis–Steele inclusive scan: after the round with offset s, ``g[:, t]`` is the composition of the maps
-    t − 2s + 1 … t; ⌈log2 (T − 1)⌉ rounds of one vectorised gather each. Identical to the sequential pass.
-    """
-    first = np.asarray(first, dtype=np.int64)
-    g = np.array(successors, dtype=np.int64, copy=True)
-    n, steps = g.shape[:2]
-    offset = 1
-    while offset < steps:
-        g[:, offset:] = np.take_along_axis(g[:, offset:], g[:, :-offset], axis=2)
-        offset *= 2
-    path = np.empty((n, steps + 1), dtype=np.int64)
-    path[:, 0] = first
-    if steps:
-        path[:, 1:] = np.take_along_axis(g, np.broadcast_to(first[:, None, None], (n, steps, 1)), axis=2)[..., 0]
-    return path
-
-
-def instant_path(stage_cost_j, transition_cost_j, start_cost_j, shift, shift_penalty_j: float = 0.0) -> np.ndarray:
+def instant_path(stage_cost_j, stored_mg1_j, stored_mg2_j, shift, motor_efficiency: float, shift_cost_j: float,
+                 stored_energy_value: float = 1.0) -> np.ndarray:
     """The ``instant`` policy's states over a cycle: at each interval the cheapest state given the previous one.
 
     Parameters
     ----------
     stage_cost_j : ndarray
         Cost of each state at each interval (DC-bus energy plus penalties), J, shape (n, T, S).
-    transition_cost_j : ndarray
-        Cost from state i at interval t to state j at t + 1, J, shape (n, T − 1, S, S).
-    start_cost_j : ndarray
-        Cost of reaching each state of the first interval from rest, J, shape (n, S).
+    stored_mg1_j, stored_mg2_j : ndarray
+        Kinetic energy of each rotor in each state, ½·J·ω², J, shape (n, T, S).
     shift : ndarray of bool
-        Mode changes between states, shape (S, S).
-    shift_penalty_j : float
-        Decision cost per mode change, J, ≥ 0 (:attr:`InstantPolicy.shift_penalty_j`).
+        ``shift[i, j]``: going from state i to state j is a mode change, shape (S, S).
+    motor_efficiency : float
+        η through which rotor kinetic energy passes, in (0, 1].
+    shift_cost_j : float
+        Decision cost per mode change, J: the shift energy plus any drivability penalties.
+    stored_energy_value : float
+        κ, the value of a joule of rotor kinetic energy (:attr:`InstantPolicy.stored_energy_value`).
 
     Returns
     -------
@@ -323,14 +281,58 @@ def instant_path(stage_cost_j, transition_cost_j, start_cost_j, shift, shift_pen
 
     Notes
     -----
-    Interval 0: ``argmin_j c_0[j] + start[j]``; interval t: ``argmin_j c_t[j] + trans_{t−1}[m_{t−1}, j] +
-    λ·shift[m_{t−1}, j]``. Causal: interval t uses only its own costs and the state at t − 1.
+    The decision cost of going from state i at interval t − 1 to state j at t is :func:`solvers.dp.transition_cost_j`
+    minus κ times the change of stored energy: per rotor ``ΔE·(1/η − κ)`` for ΔE > 0 and ``ΔE·(η − κ)`` for
+    ΔE ≤ 0, plus ``shift_cost_j`` per mode change; from rest at the first interval. Interval 0:
+    ``argmin_j c_0[j] + start[j]``; interval t: ``argmin_j c_t[j] + cost(m_{t−1} → j)`` (ties: the lower index).
+    Causal: interval t uses only its own costs and the state at t − 1.
     """
     stage = np.asarray(stage_cost_j, dtype=float)
-    first = np.argmin(stage[:, 0] + np.asarray(start_cost_j, dtype=float), axis=-1)
+    eta, kappa = float(motor_efficiency), float(stored_energy_value)
+
+    def credited(d):
+        return np.where(d > 0.0, d * (1.0 / eta - kappa), d * (eta - kappa))
+
+    e1, e2 = np.asarray(stored_mg1_j, dtype=float), np.asarray(stored_mg2_j, dtype=float)
+    first = np.argmin(stage[:, 0] + credited(e1[:, 0]) + credited(e2[:, 0]), axis=-1)
     if stage.shape[1] == 1:
         return first[:, None].astype(np.int64)
-    return compose_path(first, instant_successors(stage, transition_cost_j, shift, shift_penalty_j))
+    q = (stage[:, 1:, None, :] + credited(e1[:, 1:, None, :] - e1[:, :-1, :, None])
+         + credited(e2[:, 1:, None, :] - e2[:, :-1, :, None]) + shift_cost_j * np.asarray(shift, dtype=float))
+    return compose_path(first, np.argmin(q, axis=-1))
+
+
+def compose_path(first: np.ndarray, successors: np.ndarray) -> np.ndarray:
+    """Trajectory ``m_0 = first``, ``m_t = succ_t(m_{t−1})``: the forward pass of a causal policy.
+
+    Parameters
+    ----------
+    first : ndarray of int
+        State of the first interval of each row, shape (n,).
+    successors : ndarray of int
+        The decision at each interval as a map of the previous state, shape (n, T − 1, S).
+
+    Returns
+    -------
+    ndarray of int
+        The state of every interval, shape (n, T).
+
+    Notes
+    -----
+    A loop over the intervals, vectorised across the rows (one gather per interval). A parallel prefix
+    composition of the maps (Hillis–Steele, ⌈log2 T⌉ vectorised rounds) gives the same trajectory but is about 4 ×
+    slower here, because each round moves the whole (n, T, S) array while the loop moves n numbers per interval.
+    """
+    first = np.asarray(first, dtype=np.int64)
+    succ = np.asarray(successors, dtype=np.int64)
+    n, steps, n_s = succ.shape
+    offset = n_s * np.arange(n)
+    flat = (succ + offset[:, None, None]).transpose(1, 0, 2).reshape(steps, n * n_s)
+    path = np.empty((steps + 1, n), dtype=np.int64)
+    path[0] = first + offset
+    for t in range(steps):
+        path[t + 1] = flat[t].take(path[t])
+    return (path - offset).T
 
 
 def hysteresis_latch(speed_kmh, threshold_kmh, band_kmh) -> np.ndarray:
@@ -366,15 +368,11 @@ def hysteresis_latch(speed_kmh, threshold_kmh, band_kmh) -> np.ndarray:
     return np.take_along_axis(state, last, axis=-1)
 
 
-def rule_modes(speed_kmh, mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh, feasible, fallback) -> np.ndarray:
-    """The rule's mode at every interval for many threshold sets at once (the tuning's inner evaluation).
+def rule_choices(feasible, fallback) -> np.ndarray:
+    """The mode the rule takes at each interval for each preferred mode: the first feasible of its fallback order.
 
     Parameters
     ----------
-    speed_kmh : array_like
-        Mean speed of each interval, km/h, shape (T,).
-    mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh : array_like
-        Candidate thresholds and bands, km/h, each of shape (n, c) or (c,) (the same candidates for every design).
     feasible : ndarray of bool
         Whether each mode (MG1, MG2, speed coupling) can deliver each interval, shape (n, T, 3).
     fallback : ndarray of int
@@ -383,22 +381,60 @@ def rule_modes(speed_kmh, mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh, 
     Returns
     -------
     ndarray of int
-        Mode per design, candidate and interval, shape (n, c, T): the preferred mode of the speed rules if
-        feasible, else the first feasible mode of :data:`formulations.strategy.FALLBACK_ORDER` — the
-        simulator's choice for the rule.
+        ``choice[:, p, t]``: the mode taken at interval t when mode p is preferred, shape (n, 3, T)
+        (:data:`formulations.strategy.FALLBACK_ORDER`, the simulator's choice for the rule).
     """
     feasible = np.asarray(feasible, dtype=bool)
-    thr1, thr2, band = (np.asarray(a, dtype=float) for a in (mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh))
-    above1 = hysteresis_latch(speed_kmh, thr1, band)
-    above2 = hysteresis_latch(speed_kmh, thr2, band)
+    out = np.empty((feasible.shape[0], 3, feasible.shape[1]), dtype=np.int64)
+    for preferred, order in FALLBACK_ORDER.items():
+        choice = np.asarray(fallback, dtype=np.int64).copy()
+        for mode in reversed(order):  # the first feasible of the order wins
+            choice = np.where(feasible[..., mode], mode, choice)
+        out[:, preferred] = choice
+    return out
+
+
+def rule_modes(speed_kmh, mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh, feasible=None, fallback=None,
+               choices=None) -> np.ndarray:
+    """The rule's mode at every interval for many threshold sets at once (the tuning's inner evaluation).
+
+    Parameters
+    ----------
+    speed_kmh : array_like
+        Mean speed of each interval, km/h, shape (T,).
+    mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh : array_like
+        Candidate thresholds and bands, km/h, each of shape (n, c) or (c,) (the same candidates for every design).
+    feasible : ndarray of bool, optional
+        Whether each mode can deliver each interval, shape (n, T, 3) (with ``fallback``; or give ``choices``).
+    fallback : ndarray of int, optional
+        Mode used where no mode is feasible, shape (n, T).
+    choices : ndarray of int, optional
+        :func:`rule_choices` of ``feasible`` and ``fallback``, shape (n, 3, T), when the caller has it.
+
+    Returns
+    -------
+    ndarray of int
+        Mode per design, candidate and interval, shape (n, c, T): the preferred mode of the speed rules if
+        feasible, else the first feasible mode of its fallback order — the simulator's choice for the rule.
+
+    Notes
+    -----
+    The hysteresis latch is computed once per distinct (threshold, band) pair; candidates share most of them.
+    """
+    if choices is None:
+        choices = rule_choices(feasible, fallback)
+    thr1, thr2, band = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in
+                                             (mg1_max_speed_kmh, mg2_max_speed_kmh, hysteresis_kmh)))
+    pairs = np.concatenate([np.stack([thr1, band], -1).reshape(-1, 2), np.stack([thr2, band], -1).reshape(-1, 2)])
+    unique, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    latch = hysteresis_latch(speed_kmh, unique[:, 0], unique[:, 1])  # (u, T)
+    inverse = inverse.reshape(2, *thr1.shape)
+    above1, above2 = latch[inverse[0]], latch[inverse[1]]
     preferred = np.where(above2, MODE_DUAL, np.where(above1, MODE_MG2, MODE_MG1))  # (c, T) or (n, c, T)
-    if preferred.ndim == 2:
-        preferred = preferred[None]
-    rank = RuleBasedStrategy().fallback_rank()[preferred]  # (n|1, c, T, 3)
-    score = np.where(feasible[:, None], rank, 99)  # (n, c, T, 3)
-    mode = np.argmin(score, axis=-1)
-    none = ~feasible.any(axis=-1)  # (n, T)
-    return np.where(none[:, None, :], np.asarray(fallback)[:, None, :], mode)
+    n = choices.shape[0]
+    preferred = np.broadcast_to(preferred, (n,) + preferred.shape[-2:])
+    t = np.arange(preferred.shape[-1])
+    return choices[np.arange(n)[:, None, None], preferred, t]
 
 
 def rule_candidates() -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 
 from formulations.design import K_BOUNDS, SINGLE_FINAL_DRIVE
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC, MotorSpec
+from formulations.motor import MotorSpec
 from formulations.planetary import mg1_carrier_ratio, mg2_carrier_ratio
 from formulations.units import grade_pct_to_rad, kmh_to_ms, rad_to_grade_pct
 from formulations.vehicle import Vehicle, road_load_force_n
@@ -73,7 +73,7 @@ def ratio_bounds(vehicle: Vehicle, max_torque_nm: float, max_speed_rpm: float) -
     return low, high
 
 
-def min_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC) -> float:
+def min_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec) -> float:
     """Lower bound of i0·(1+k) from eq. (19): MG1 alone climbs the target grade (eq. (15)'s grade limit for
     MG1).
 
@@ -108,7 +108,7 @@ def adhesion_force_n(vehicle: Vehicle) -> float:
     return vehicle.driven_axle_load_share * vehicle.weight_n * vehicle.adhesion_coefficient
 
 
-def max_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC) -> float:
+def max_mg1_ratio(vehicle: Vehicle, mg1: MotorSpec) -> float:
     """Upper bound of i0·(1+k) from eq. (20): MG1's peak tractive force stays below adhesion
     ``F_Z·φ`` (F_Z = driven-axle share of the weight).
 
@@ -164,7 +164,7 @@ def mg1_min_torque_nm(vehicle: Vehicle, total_ratio):
     return climb_force_n(vehicle) * _traction_per_torque(vehicle) / np.asarray(total_ratio, dtype=float)
 
 
-def coupled_max_speed_kmh(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC,
+def coupled_max_speed_kmh(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec, mg2: MotorSpec,
                           kmh_per_rpm_m: float = KMH_PER_RPM_M):
     """Kinematic top speed in speed coupling, both motors at maximum speed (Willis, eq. (5)), km/h.
 
@@ -192,7 +192,7 @@ def coupled_max_speed_kmh(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC
     return kmh_per_rpm_m * carrier_rpm * vehicle.wheel_radius_m / i0
 
 
-def constraint_values(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC):
+def constraint_values(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec, mg2: MotorSpec):
     """The constraints of eqs. (19)–(21) as ``g ≤ 0``, each scaled by its bound.
 
     Eq. (19) grade: ``min_ratio − i0·(1+k) ≤ 0``; eq. (20) adhesion: ``i0·(1+k) − max_ratio ≤ 0``;
@@ -238,7 +238,7 @@ def _as_arrays(*values):
     return tuple(np.asarray(v, dtype=float) for v in values)
 
 
-def is_feasible(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC, mg2: MotorSpec = MG2_SPEC, tol: float = 1e-12):
+def is_feasible(k, i1, i0, vehicle: Vehicle, mg1: MotorSpec, mg2: MotorSpec, tol: float = 1e-12):
     """True where the constraints of eqs. (19)–(21) and the k bounds hold.
 
     Parameters
@@ -282,7 +282,7 @@ def grade_from_force(vehicle: Vehicle, force_n):
     return rad_to_grade_pct(np.arcsin(x) - np.arctan(f))
 
 
-def mg1_max_grade_pct(k, i0, vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC):
+def mg1_max_grade_pct(k, i0, vehicle: Vehicle, mg1: MotorSpec):
     """Maximum grade in MG1 mode at MG1's stall torque (eq. (2)): Table 5's climbing grade.
 
     Speed coupling cannot exceed it (its carrier torque is capped by MG1's share, eq. (6)); MG2 mode
@@ -424,7 +424,7 @@ class SearchBox:
                                                                       strict=True)}
 
 
-def search_box(vehicle: Vehicle | None = None, mg1=MG1_SPEC, mg2=MG2_SPEC) -> SearchBox:
+def search_box(vehicle: Vehicle, mg1: MotorSpec, mg2: MotorSpec) -> SearchBox:
     """The (k, i1, i0) box, derived from the structural k range, eq. (15) and eqs. (19)–(21).
 
     * k ∈ K_BOUNDS = [1.5, 4] (section 3.3.1).
@@ -439,7 +439,7 @@ def search_box(vehicle: Vehicle | None = None, mg1=MG1_SPEC, mg2=MG2_SPEC) -> Se
     Parameters
     ----------
     vehicle : Vehicle, optional
-        The vehicle and its targets; default ``Vehicle()`` (Table 1).
+        The vehicle and its targets (Table 1).
     mg1, mg2 : MotorSpec
         The motors' specs.
 
@@ -453,7 +453,6 @@ def search_box(vehicle: Vehicle | None = None, mg1=MG1_SPEC, mg2=MG2_SPEC) -> Se
     InputError
         If MG1 alone already exceeds the top-speed target, so eq. (21) gives no i1 bound.
     """
-    vehicle = vehicle or Vehicle()
     k_lo, k_hi = K_BOUNDS
     ratio_lo, ratio_hi = min_mg1_ratio(vehicle, mg1), max_mg1_ratio(vehicle, mg1)
     i0_lo, i0_hi = ratio_lo / (1.0 + k_hi), ratio_hi / (1.0 + k_lo)

@@ -63,28 +63,28 @@ class Vehicle:
         Constant auxiliary electrical load drawn from the battery at every step, W, ≥ 0 (not in the paper).
     """
 
-    mass_kg: float = 1750.0
-    frontal_area_m2: float = 2.35
-    drag_coefficient: float = 0.3
-    rolling_coefficient: float = 0.012
-    wheel_radius_m: float = 0.31
-    transmission_efficiency: float = 0.95
-    rotating_mass_factor: float = 1.04
-    air_density_kg_m3: float = AIR_DENSITY_PAPER_KG_M3
-    gravity_m_s2: float = G_M_S2
+    mass_kg: float
+    frontal_area_m2: float
+    drag_coefficient: float
+    rolling_coefficient: float
+    wheel_radius_m: float
+    transmission_efficiency: float
+    rotating_mass_factor: float
     # performance targets (Table 1)
-    max_speed_kmh: float = 130.0
-    accel_targets: tuple[tuple[float, float], ...] = ((50.0, 4.5), (100.0, 12.0))  # (km/h, s)
-    max_grade_pct: float = 28.0
-    grade_speed_kmh: float = 20.0
-    cruise_speed_kmh: float = 60.0
-    cruise_range_km: float = 480.0
+    max_speed_kmh: float
+    accel_targets: tuple[tuple[float, float], ...]  # (km/h, s)
+    max_grade_pct: float
+    grade_speed_kmh: float
+    cruise_speed_kmh: float
+    cruise_range_km: float
     # front-axle share of the weight and road adhesion coefficient used by the constraint of eq. (20)
-    driven_axle_load_share: float = 0.5
-    adhesion_coefficient: float = 0.75
+    driven_axle_load_share: float
+    adhesion_coefficient: float
     # constant auxiliary electrical load (HVAC, 12 V DC/DC, ...), W; drawn from the battery at every step,
     # standstill included (not in the paper: 0 by default, identified by studies.identification)
     auxiliary_power_w: float = 0.0
+    air_density_kg_m3: float = AIR_DENSITY_PAPER_KG_M3
+    gravity_m_s2: float = G_M_S2
 
     def __post_init__(self) -> None:
         positive = [

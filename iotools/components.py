@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from formulations.battery import BatteryPack, CellData
+from formulations.battery import CellData
 from formulations.errors import InputError
 from formulations.motor import (
     LOSS_TERMS,
@@ -91,16 +91,6 @@ def load_cell(name: str = "samsung94") -> CellData:
         name, t.soc.to_numpy(float), t.ocv_v.to_numpy(float), t.r_dis_ohm.to_numpy(float),
         t.r_chg_ohm.to_numpy(float), capacity_ah, description,
     )
-
-
-def default_pack() -> BatteryPack:
-    """The paper's pack (98 s, 145 Ah, 360 V) from the Samsung 94 Ah NMC cell.
-
-    Returns
-    -------
-    BatteryPack
-    """
-    return BatteryPack(load_cell("samsung94"))
 
 
 # --------------------------------------------------------------------------- donors

@@ -11,6 +11,8 @@ study or CLI never restates a default.
 from __future__ import annotations
 
 import copy
+import dataclasses
+import functools
 import math
 import tomllib
 from dataclasses import dataclass
@@ -21,6 +23,7 @@ from formulations.battery import BatteryPack
 from formulations.design import K_BOUNDS, PlanetaryDesign
 from formulations.errors import InputError
 from formulations.motor import MAP_SCALINGS, MotorSpec
+from formulations.policies import POLICY_NAMES, InstantPolicy, TunedRule
 from formulations.strategy import SPLIT_METHODS, RuleBasedStrategy
 from formulations.units import W_PER_KW
 from formulations.vehicle import Vehicle
@@ -118,11 +121,21 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "mg1_max_speed_kmh": _pos(), "mg2_max_speed_kmh": _pos(), "hysteresis_kmh": Key(float, 0.0, 50.0),
         "regen": Key(bool), "split": Key(str, choices=SPLIT_METHODS), "split_points": Key(int, 2, 10001),
     },
+    # the implementable policies of formulations.policies: the threshold-free one, and the rule tuned for a design
+    "strategy.instant": {"shift_penalty_j": Key(float, 0.0, 1e7), "stored_energy_value": Key(float, 0.0, 10.0)},
+    "strategy.tuned": {
+        "design": Key(list, what="[] or [k, i1, i0]"), "mg1_max_speed_kmh": _pos(), "mg2_max_speed_kmh": _pos(),
+        "hysteresis_kmh": Key(float, 0.0, 50.0), "shift_weight_j": Key(float, 0.0, 1e7),
+    },
     "design": {"k": Key(float, *K_BOUNDS), "i1": _pos(), "i0": _pos(), "single_i0": _pos()},
     "study": {
         "objective_cycles": Key(list, what="a list of cycle names or CSV paths"),
         "pso_population": Key(int, 2, 100000), "pso_iterations": Key(int, 1, 100000),
         "grid_step": Key(float, 0.0, 1.0, True), "dp_speeds": Key(int, 3, 2001), "seed": Key(int, 0, 2**32 - 1),
+        "tuning_cycles": Key(list, what="a list of cycle names or CSV paths"),
+        "heldout_cycles": Key(list, what="a list of cycle names or CSV paths"),
+        "codesign_policy": Key(str, choices=POLICY_NAMES),
+        "codesign_population": Key(int, 2, 100000), "codesign_iterations": Key(int, 1, 100000),
     },
 }
 
@@ -170,8 +183,12 @@ def _check(section: str, key: str, value: Any, source: str) -> Any:
         for p in value
     )):
         raise InputError(f"{where}: must be a list of [speed_kmh, time_s] pairs of positive numbers, got {value!r}")
-    if key == "objective_cycles" and not (value and all(isinstance(x, str) and x for x in value)):
+    if key in ("objective_cycles", "tuning_cycles", "heldout_cycles") and not (
+            value and all(isinstance(x, str) and x for x in value)):
         raise InputError(f"{where}: must be a non-empty list of cycle names or CSV paths, got {value!r}")
+    if section == "strategy.tuned" and key == "design" and not (value == [] or (len(value) == 3 and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0 for x in value))):
+        raise InputError(f"{where}: must be [] (not tuned) or [k, i1, i0] of positive numbers, got {value!r}")
     return value
 
 
@@ -508,6 +525,64 @@ def build_strategy(cfg: Config):
     return _built(lambda: RuleBasedStrategy(**cfg.section("strategy")), cfg, "strategy")
 
 
+def build_instant_policy(cfg: Config) -> InstantPolicy:
+    """Build the threshold-free ``instant`` policy of the ``[strategy.instant]`` section.
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration (``shift_penalty_j`` in J, ``stored_energy_value`` dimensionless).
+
+    Returns
+    -------
+    InstantPolicy
+        The policy's parameters.
+    """
+    return _built(lambda: InstantPolicy(**cfg.section("strategy.instant")), cfg, "strategy.instant")
+
+
+def build_tuned_rule(cfg: Config) -> TunedRule | None:
+    """Build the tuned rule of the ``[strategy.tuned]`` section (policy ``rule-tuned``).
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration (thresholds and band in km/h, ``design`` = the [k, i1, i0] they were tuned for).
+
+    Returns
+    -------
+    TunedRule or None
+        The tuned values, or None when ``design = []`` (no tuned values: a caller tunes first).
+
+    Raises
+    ------
+    InputError
+        If the values do not make a valid rule; the message names the files of the section.
+    """
+    t = cfg.section("strategy.tuned")
+    if not t["design"]:
+        return None
+    return _built(lambda: TunedRule(tuple(float(v) for v in t["design"]), t["mg1_max_speed_kmh"],
+                                    t["mg2_max_speed_kmh"], t["hysteresis_kmh"], (), t["shift_weight_j"]),
+                  cfg, "strategy.tuned")
+
+
+def tuning_shift_weight_j(cfg: Config) -> float:
+    """The drivability weight of the rule's tuning, J per mode change (``[strategy.tuned] shift_weight_j``).
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration.
+
+    Returns
+    -------
+    float
+        The weight, J.
+    """
+    return float(cfg.get("strategy.tuned", "shift_weight_j"))
+
+
 def build_design(cfg: Config) -> PlanetaryDesign:
     """Build the transmission design of the ``[design]`` section.
 
@@ -537,3 +612,66 @@ def _built(make, cfg: Config, section: str):
     except InputError as exc:
         files = sorted(set(cfg.sources.get(section, {}).values()))
         raise InputError(f"{', '.join(files)}: [{section}] {exc}") from None
+
+
+# ----------------------------------------------------------------------------- the shipped set-up
+@functools.cache
+def shipped_config() -> Config:
+    """The configuration of the shipped files alone (``data/configs``), read once.
+
+    Returns
+    -------
+    Config
+        ``load_config()`` without user files or overrides: the paper's set-up, the one source of its
+        parameters (vehicle Table 1, motors Tables 1 and 6, battery).
+    """
+    return load_config()
+
+
+def paper_vehicle(**changes: Any) -> Vehicle:
+    """The paper's vehicle (Table 1) from the shipped ``vehicle.toml``, optionally with some fields changed.
+
+    Parameters
+    ----------
+    **changes
+        :class:`~formulations.vehicle.Vehicle` fields to replace (SI units, e.g. ``mass_kg=1600.0``).
+
+    Returns
+    -------
+    Vehicle
+        The vehicle.
+    """
+    vehicle = build_vehicle(shipped_config())
+    return dataclasses.replace(vehicle, **changes) if changes else vehicle
+
+
+def paper_motor_spec(which: str) -> MotorSpec:
+    """A motor of the paper's set-up (Table 6 for ``mg1``/``mg2``, Table 1 for ``baseline``).
+
+    Parameters
+    ----------
+    which : {"mg1", "mg2", "baseline"}
+        The motor.
+
+    Returns
+    -------
+    MotorSpec
+        Its rated/peak data from the shipped ``motors.toml``.
+    """
+    return build_motor_spec(shipped_config(), which)
+
+
+def paper_pack() -> BatteryPack:
+    """The paper's pack (98 cells in series, 145 Ah, 360 V) from the shipped ``battery.toml``.
+
+    Returns
+    -------
+    BatteryPack
+        The pack.
+    """
+    return build_battery(shipped_config())
+
+
+MG1_SPEC = paper_motor_spec("mg1")  # Table 6
+MG2_SPEC = paper_motor_spec("mg2")  # Table 6
+BASELINE_SPEC = paper_motor_spec("baseline")  # Table 1

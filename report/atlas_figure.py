@@ -71,6 +71,10 @@ def draw_atlas(table: pd.DataFrame, summary: dict, path: Path) -> Path:
                     cmap="viridis", norm=norm, linewidths=0, rasterized=True)
     ax.scatter(ok.mg1_ratio[ridge], ok.mg2_ratio[ridge], s=14, facecolors="none", edgecolors="k", linewidths=0.5,
                label=f"ridge (within {100 * tol:g} %)")
+    lo, hi = float(ok.mg2_ratio.min()), float(ok.mg2_ratio.max())
+    marked = [d["mg2_ratio"] for d in (summary.get("marked") or {}).values() if d.get("mg2_ratio") is not None]
+    span = max(hi - lo, 1e-6)
+    ax.set_ylim(min([lo - 0.6 * span, *marked]) - 0.05 * span, hi + 0.1 * span)  # the feasible band and the marks
     ax.set_xlabel(r"MG1-mode total ratio $i_0(1+k)$")
     ax.set_ylabel(r"MG2-mode total ratio $i_0 i_1 (1+k)/k$")
     ax.set_title("energy over the single-mode ratios")

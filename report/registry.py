@@ -342,6 +342,10 @@ FIGURES: dict[str, FigureSpec] = {f.stem: f for f in (
         r"paper's and the PSO's designs are marked. Shown when the atlas was built into \texttt{build/atlas}.")),
 )}
 
+# Figures from outputs that reproduce_tables does not build (drawn only when the data is in the build folder):
+# the design atlas of ``python -m studies.atlas`` (``build/atlas``).
+OPTIONAL_FIGURES: frozenset[str] = frozenset({"atlas"})
+
 # CSV stems that are figure data only (not tables): not rendered in the appendix either.
 FIGURE_ONLY: frozenset[str] = frozenset({"fig3_envelopes"} | {s for s in FIGURES if s not in TABLES})
 

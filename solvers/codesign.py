@@ -40,7 +40,7 @@ from formulations.units import J_PER_KWH
 from solvers.dp import TransitionCosts, trajectory_transitions
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective, unavoidable_miss
 from solvers.pso import PSO_DEFAULTS, PsoFailure
-from solvers.pymoo_tools import BatchDesignProblem, ProgressCallback
+from solvers.pymoo_tools import BatchDesignProblem, ProgressCallback, SeededLHS
 from solvers.simulate import simulate_dual
 
 VARIABLES = ("k", "i1", "i0", "mg1_max_speed_kmh", "mg2_max_speed_kmh", "hysteresis_kmh")
@@ -226,20 +226,6 @@ class CodesignResult:
                 "n_evals": self.n_evals, "seed": self.seed, "settings": self.settings, "box": self.box}
 
 
-class _SeededLHS(LatinHypercubeSampling):
-    """pymoo's Latin hypercube with given particles in front (same random stream as the plain LHS)."""
-
-    def __init__(self, seeds: np.ndarray) -> None:
-        super().__init__()
-        self.seeds = np.atleast_2d(np.asarray(seeds, dtype=float))
-
-    def _do(self, problem, n_samples, *args, random_state=None, **kwargs):
-        x = super()._do(problem, n_samples, *args, random_state=random_state, **kwargs)
-        m = min(self.seeds.shape[0], x.shape[0])
-        x[:m] = np.clip(self.seeds[:m], problem.xl, problem.xu)
-        return x
-
-
 class _History(ProgressCallback):
     def __init__(self, n_gen: int, progress: bool) -> None:
         super().__init__(n_gen, progress, "co-design PSO", "it")
@@ -306,7 +292,7 @@ def run_codesign_pso(objective: CodesignObjective, pop_size: int, n_gen: int, se
     seed_x = np.zeros((0, len(VARIABLES))) if seeds is None else np.atleast_2d(np.asarray(seeds, dtype=float))
     if seed_x.shape[1] != len(VARIABLES) or seed_x.shape[0] > pop_size:
         raise InputError(f"co-design PSO: seeds must be (m ≤ {pop_size}, 6), got {seed_x.shape}")
-    sampling = _SeededLHS(seed_x) if seed_x.shape[0] else LatinHypercubeSampling()
+    sampling = SeededLHS(seed_x) if seed_x.shape[0] else LatinHypercubeSampling()
     algorithm = PSO(pop_size=pop_size, sampling=sampling, output=PSOFuzzyOutput(), **PSO_DEFAULTS)
 
     def evaluate(x: np.ndarray):

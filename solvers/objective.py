@@ -23,13 +23,14 @@ from formulations.cycle import DriveCycle
 from formulations.demand import WheelDemand, wheel_demand
 from formulations.design import K_BOUNDS
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC, MotorModel
+from formulations.motor import MotorModel
 from formulations.planetary import DualMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import adhesion_force_n, constraint_values
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 from iotools.components import make_motor
+from iotools.config import MG1_SPEC, MG2_SPEC
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual
 

@@ -44,9 +44,11 @@ from formulations.policies import (
     RULE_SEARCH_STEPS_KMH,
     TUNING_SHIFT_WEIGHT_J,
     InstantPolicy,
+    RuleBank,
     TunedRule,
     instant_path,
     rule_candidates,
+    rule_choices,
     rule_modes,
     rule_neighbourhood,
     valid_rule,
@@ -69,7 +71,7 @@ from solvers.simulate import TRACE_MISS_RELATIVE, ForcedPolicy, SimulationResult
 from solvers.split import SplitProblem, park_idle_sun, solve_split_grid
 
 POLICY_SPLIT_POINTS = 13  # grid of a policy's eq. (26) split before golden-section refinement (convex models)
-POLICY_SPLIT_XTOL_RAD_S = 1e-3  # final bracket of that refinement, rad/s
+POLICY_SPLIT_XTOL_RAD_S = 1e-2  # final bracket of that refinement, rad/s (the loss is flat at the optimum)
 _RESIM_REL = 1e-9  # re-simulation must reproduce the table's energy to this relative error
 _TUNE_CELLS = 4_000_000  # designs × candidates × intervals per vectorised evaluation of the rule (memory)
 
@@ -243,9 +245,12 @@ def instant_states(table: ModeTable, costs: TransitionCosts, policy: InstantPoli
         Index into ``table.states.mode`` per interval, shape (n, T).
     """
     policy = policy or InstantPolicy()
-    between, start, _ = transition_arrays(table.states, costs)
-    shift = is_shift(table.states.mode[:, None], table.states.mode[None, :])
-    return instant_path(table.states.stage_cost_j, between, start, shift, policy.shift_penalty_j)
+    s = table.states
+    shift = is_shift(s.mode[:, None], s.mode[None, :])
+    return instant_path(s.stage_cost_j, 0.5 * costs.inertia_mg1_kg_m2 * np.square(s.omega_mg1),
+                        0.5 * costs.inertia_mg2_kg_m2 * np.square(s.omega_mg2), shift, costs.motor_efficiency,
+                        costs.shift_energy_j + costs.drivability_penalty_j + policy.shift_penalty_j,
+                        policy.stored_energy_value)
 
 
 @dataclass
@@ -325,9 +330,10 @@ def _rule_objective(tables: Sequence[ModeTable], arrays, thresholds: np.ndarray,
         per = max(1, _TUNE_CELLS // max(1, n * n_t))
         rows = np.arange(n)[:, None, None]
         cost = table.states.stage_cost_j
+        choices = rule_choices(table.feasible, table.fallback)
         for lo in range(0, c, per):
             th = thresholds[:, lo:lo + per]
-            m = rule_modes(table.speed_kmh, th[..., 0], th[..., 1], th[..., 2], table.feasible, table.fallback)
+            m = rule_modes(table.speed_kmh, th[..., 0], th[..., 1], th[..., 2], choices=choices)
             t = np.arange(n_t)[None, None, :]
             value = cost[rows, t, m].sum(axis=-1)
             if n_t > 1:
@@ -452,7 +458,7 @@ class PolicyRun:
         The policy (:data:`formulations.policies.POLICY_NAMES`).
     result : SimulationResult
         The simulation (battery as asked).
-    strategy : RuleBasedStrategy
+    strategy : RuleBasedStrategy or RuleBank
         The rule used (``rule-tuned``: with the tuned thresholds; ``instant``: regeneration settings only).
     transition_energy_j : ndarray
         Rotor kinetic-energy and shift energy of the trajectory, rest to rest, J, (n,).
@@ -460,7 +466,7 @@ class PolicyRun:
         Drivability penalty of its shifts, J, (n,).
     shifts : ndarray of int
         Mode changes, (n,).
-    tuned : TunedRule or None
+    tuned : TunedRule, list of TunedRule or None
         The tuned values (``rule-tuned``).
     table_rel_error : float or None
         ``instant``: largest relative difference between the table's and the re-simulated stage energy.
@@ -468,11 +474,11 @@ class PolicyRun:
 
     name: str
     result: SimulationResult
-    strategy: RuleBasedStrategy
+    strategy: RuleBasedStrategy | RuleBank
     transition_energy_j: np.ndarray
     drivability_penalty_j: np.ndarray
     shifts: np.ndarray
-    tuned: TunedRule | None = None
+    tuned: TunedRule | list[TunedRule] | None = None
     table_rel_error: float | None = None
 
     @property
@@ -524,7 +530,7 @@ class PolicyRun:
             "shifts_per_km": float(self.shifts_per_km[design]),
         })
         if self.tuned is not None:
-            out["tuned"] = self.tuned.as_dict()
+            out["tuned"] = (self.tuned if isinstance(self.tuned, TunedRule) else self.tuned[design]).as_dict()
         return out
 
 
@@ -535,7 +541,7 @@ def run_policy(
     powertrain: DualMotorPowertrain,
     strategy: RuleBasedStrategy | None = None,
     *,
-    tuned: TunedRule | None = None,
+    tuned: TunedRule | Sequence[TunedRule] | None = None,
     instant: InstantPolicy | None = None,
     costs: TransitionCosts | None = None,
     battery=True,
@@ -556,8 +562,9 @@ def run_policy(
         The designs.
     strategy : RuleBasedStrategy, optional
         The configured rule (regeneration, split; the thresholds of ``rule``).
-    tuned : TunedRule, optional
-        ``rule-tuned``: the tuned thresholds (applied to every design of the call).
+    tuned : TunedRule or sequence of TunedRule, optional
+        ``rule-tuned``: the tuned thresholds, one set for every design of the call or one per design (then the
+        designs are simulated together with a :class:`~formulations.policies.RuleBank`).
     instant : InstantPolicy, optional
         ``instant``: its parameters.
     costs : TransitionCosts, optional
@@ -602,12 +609,19 @@ def run_policy(
         if name == "rule-tuned":
             if tuned is None:
                 raise InputError("policy rule-tuned needs tuned thresholds (tune_rule or [strategy.tuned])")
-            used = tuned.strategy(strategy)
+            if isinstance(tuned, TunedRule):
+                used = tuned.strategy(strategy)
+            else:
+                if len(tuned) != powertrain.n_designs:
+                    raise InputError(f"rule-tuned: {len(tuned)} tuned rules for {powertrain.n_designs} designs")
+                used = RuleBank(strategy, *(np.array([getattr(t, f) for t in tuned]) for f in
+                                            ("mg1_max_speed_kmh", "mg2_max_speed_kmh", "hysteresis_kmh")))
         else:
             used = strategy
         res = simulate_dual(cycle, vehicle, powertrain, used, battery=battery, soc_init=soc_init, demand=demand)
     trans_e, trans_p, shifts = trajectory_transitions(costs, res.mode, res.omega_mg1_rad_s, res.omega_mg2_rad_s)
-    return PolicyRun(name, res, used, trans_e, trans_p, shifts, tuned if name == "rule-tuned" else None, rel)
+    kept = None if name != "rule-tuned" else (tuned if isinstance(tuned, TunedRule) else list(tuned))
+    return PolicyRun(name, res, used, trans_e, trans_p, shifts, kept, rel)
 
 
 @dataclass

@@ -25,7 +25,7 @@ from formulations.design import PlanetaryDesign
 from formulations.errors import InputError
 from formulations.transmission import SearchBox, search_box
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective
-from solvers.pymoo_tools import BatchDesignProblem, ProgressCallback
+from solvers.pymoo_tools import BatchDesignProblem, ProgressCallback, SeededLHS
 
 PAPER_POP_SIZE = 50  # section 3.3.2: "The population size is set as 50
 PAPER_N_GEN = 100  # and the number of iterations is set as 100"
@@ -131,6 +131,7 @@ def run_pso(
     seed: int = 0,
     progress: bool = True,
     box: SearchBox | None = None,
+    initial=None,
     **pso_options,
 ) -> PsoResult:
     """Minimise eq. (17) over X = (k, i1, i0) of eq. (16) with pymoo's PSO, subject to eqs. (19)–(21).
@@ -151,6 +152,9 @@ def run_pso(
     box : SearchBox, optional
         Bounds of (k, i1, i0) (default :func:`formulations.transmission.search_box` for the
         objective's vehicle and motors).
+    initial : array_like, optional
+        Designs placed in the initial swarm in front of the Latin-hypercube sample, shape (m, 3),
+        m ≤ ``pop_size`` (e.g. a co-design PSO seeded with the rule-based PSO's design).
     **pso_options
         Overrides of :data:`PSO_DEFAULTS` (``w``, ``c1``, ``c2``, ``adaptive``, ...).
 
@@ -184,7 +188,11 @@ def run_pso(
     unknown = set(settings) - set(PSO_DEFAULTS)
     if unknown:
         raise InputError(f"PSO: unknown option(s) {', '.join(sorted(unknown))}")
-    algorithm = PSO(pop_size=pop_size, output=PSOFuzzyOutput(), **settings)  # LHS sampling: pymoo's default
+    seeds = None if initial is None else np.atleast_2d(np.asarray(initial, dtype=float))
+    if seeds is not None and (seeds.ndim != 2 or seeds.shape[1] != 3 or seeds.shape[0] > pop_size):
+        raise InputError(f"PSO: initial designs must be (m ≤ {pop_size}, 3), got {np.shape(initial)}")
+    sampling = {} if seeds is None else {"sampling": SeededLHS(seeds)}  # LHS sampling: pymoo's default
+    algorithm = PSO(pop_size=pop_size, output=PSOFuzzyOutput(), **sampling, **settings)
     def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         values = objective.evaluate(x)
         return values.energy_kwh[:, None], values.constraints
@@ -212,7 +220,8 @@ def run_pso(
         history=pd.DataFrame(history.rows),
         n_evals=int(res.algorithm.evaluator.n_eval),
         seed=seed,
-        settings={"pop_size": pop_size, "n_gen": n_gen, **settings, "sampling": PSO_SAMPLING,
+        settings={"pop_size": pop_size, "n_gen": n_gen, **settings,
+                  "sampling": PSO_SAMPLING if seeds is None else f"{PSO_SAMPLING} + {seeds.shape[0]} given designs",
                   "measure": objective.measure,
                   "cycles": objective.cycle_names},
         box=box.as_dict(),

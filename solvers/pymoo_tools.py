@@ -8,6 +8,7 @@ from collections.abc import Callable
 import numpy as np
 from pymoo.core.callback import Callback
 from pymoo.core.problem import Problem
+from pymoo.operators.sampling.lhs import LatinHypercubeSampling
 from tqdm.auto import tqdm
 
 
@@ -87,3 +88,24 @@ class ProgressCallback(Callback):
         """Close the bar."""
         if self.bar is not None:
             self.bar.close()
+
+
+class SeededLHS(LatinHypercubeSampling):
+    """pymoo's Latin-hypercube initial population with given points in front (the same random stream as the plain
+    LHS, so a run is reproducible from its seed).
+
+    Parameters
+    ----------
+    seeds : array_like
+        Points that replace the first rows of the sample, shape (m, n_var); clipped to the box.
+    """
+
+    def __init__(self, seeds) -> None:
+        super().__init__()
+        self.seeds = np.atleast_2d(np.asarray(seeds, dtype=float))
+
+    def _do(self, problem, n_samples, *args, random_state=None, **kwargs):
+        x = super()._do(problem, n_samples, *args, random_state=random_state, **kwargs)
+        m = min(self.seeds.shape[0], x.shape[0])
+        x[:m] = np.clip(self.seeds[:m], problem.xl, problem.xu)
+        return x

@@ -15,11 +15,7 @@ from formulations.cycle import DriveCycle
 from formulations.demand import wheel_demand
 from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, PlanetaryDesign
 from formulations.errors import InputError
-from formulations.motor import (
-    MG1_SPEC,
-    MG2_SPEC,
-    ParametricMotor,
-)
+from formulations.motor import ParametricMotor
 from formulations.planetary import (
     MODE_DUAL,
     DualMotorPowertrain,
@@ -37,6 +33,7 @@ from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import is_feasible, max_mg1_ratio, mg1_ratio, mg2_ratio, min_mg1_ratio, search_box
 from formulations.vehicle import Vehicle
 from iotools.components import make_motor
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual
 from solvers.split import solve_split_grid
@@ -123,7 +120,7 @@ def ratio_program(
     RatioProgram
         See :func:`formulations.programs.ratios.build_ratio_program`.
     """
-    vehicle = vehicle or Vehicle()
+    vehicle = vehicle or paper_vehicle()
     mg1 = mg1 or make_motor(MG1_SPEC)
     mg2 = mg2 or make_motor(MG2_SPEC)
     strategy = strategy or RuleBasedStrategy()

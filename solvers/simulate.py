@@ -41,7 +41,7 @@ from formulations.planetary import (
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle
-from iotools.components import default_pack
+from iotools.config import paper_pack
 from solvers.split import build_split_problem, park_idle_sun, solve_split
 
 _CAPACITY_MARGIN = 1.0 - 1e-9  # keep a delivered torque strictly inside the sampled capacity
@@ -483,7 +483,7 @@ def _account(
         battery_power = battery_power + aux
     pack = None
     if battery is True:
-        battery = default_pack()
+        battery = paper_pack()
     if battery:
         pack = simulate_pack(battery, battery_power, demand.dt_s, soc_init)
     else:

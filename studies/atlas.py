@@ -237,7 +237,7 @@ def build_objective(cfg: Config, measure: str = "terminal") -> DesignObjective:
                            battery=build_battery(cfg) if measure == "soc" else None)
 
 
-def marked_designs(results_path: Path | None) -> dict[str, dict]:
+def marked_designs(results_path: Path | None, strict: bool = True) -> dict[str, dict]:
     """The designs the figure marks: the paper's primary and optimised designs and, when a reproduce_tables
     ``results.json`` is at hand, our PSO's.
 
@@ -245,6 +245,8 @@ def marked_designs(results_path: Path | None) -> dict[str, dict]:
     ----------
     results_path : Path, optional
         A ``results.json``; its ``transmission.optimized`` (else ``pso_vs_dp.pso``) is the PSO design.
+    strict : bool
+        Raise on an unreadable file (else leave the PSO design out).
 
     Returns
     -------
@@ -257,7 +259,9 @@ def marked_designs(results_path: Path | None) -> dict[str, dict]:
         return out
     try:
         results = json.loads(results_path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        if not strict:
+            return out
         raise InputError(f"{results_path}: cannot read the PSO design ({exc})") from None
     for section, key in (("transmission", "optimized"), ("pso_vs_dp", "pso")):
         d = (results.get(section) or {}).get(key) if isinstance(results, dict) else None
@@ -536,7 +540,7 @@ def main(argv: list[str] | None = None) -> int:
     results = args.results if args.results is not None else args.out.parent / "results.json"
     if args.results is not None and not args.results.is_file():
         raise InputError(f"--results: {args.results} not found")
-    marked = marked_designs(results)
+    marked = marked_designs(results, strict=args.results is not None)
     try:
         with Engine(spec) as engine:
             summary = run_atlas(cfg, args.out, engine, points, args.measure, not args.no_performance, args.dp,

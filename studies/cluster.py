@@ -13,8 +13,17 @@ from solvers.distributed import DEFAULT_RETRIES, EngineSpec
 
 
 def add_engine_flags(parser: argparse.ArgumentParser) -> None:
-    """``--workers N`` (a Dask LocalCluster, the default), ``--scheduler ADDRESS`` (an existing Dask cluster),
-    ``--serial`` (in-process), ``--retries``, ``--fresh`` and ``--no-progress`` (see :mod:`solvers.distributed`)."""
+    """Add the engine options.
+
+    ``--workers N`` (a Dask LocalCluster, the default), ``--scheduler ADDRESS`` (an existing Dask cluster),
+    ``--serial`` (in-process), ``--memory-limit``, ``--retries``, ``--fresh`` and ``--no-progress`` (see
+    :mod:`solvers.distributed`).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The command's parser.
+    """
     group = parser.add_argument_group("engine (results are identical on every engine)")
     where = group.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="N",

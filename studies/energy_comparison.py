@@ -56,6 +56,8 @@ class Setup:
         """The configured cars, optionally with another motor model, regeneration setting or loss scale
         (``None``: the configured ``[motors] loss_scale`` for the configured model, 1 for another model)."""
         cfg = ctx.config
+        if model is None and loss_scale is None:  # as configured, own map files included
+            return cls.from_motors(ctx, {w: ctx.motor(w) for w in ("mg1", "mg2", "baseline")}, regen)
         if loss_scale is None:
             loss_scale = cfg.get("motors", "loss_scale") if model in (None, cfg.get("motors", "model")) else 1.0
         model = model or cfg.get("motors", "model")

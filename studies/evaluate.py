@@ -10,24 +10,35 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from formulations.cycle import DriveCycle
 from formulations.design import PlanetaryDesign
+from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
+from formulations.policies import POLICY_NAMES
 from formulations.strategy import SPLIT_METHODS
 from iotools.components import MOTOR_MODELS
 from iotools.config import (
     Config,
     build_battery,
     build_design,
+    build_instant_policy,
     build_motor,
     build_strategy,
+    build_tuned_rule,
     build_vehicle,
     load_config,
+    tuning_shift_weight_j,
 )
 from iotools.cycles import load_cycle
+from solvers.dp import evaluate_dp
+from solvers.objective import resolve_cycle_name
+from solvers.policies import run_policy, tune_rule
 from solvers.simulate import simulate_dual, simulate_single
 from studies.common import add_config_flags, add_debug_flag, jsonable, run_cli
+
+STRATEGIES = (*POLICY_NAMES, "dp")  # implementable policies (formulations.policies) and the DP benchmark
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,7 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--k", type=float, help="planetary ring/sun ratio (default: config [design], 2.4)")
     p.add_argument("--i1", type=float, help="MG2 fixed gear ratio (default: config, 1.8)")
     p.add_argument("--i0", type=float, help="final drive ratio (default: config, 4.1 dual / 8.28 single)")
-    p.add_argument("--strategy", choices=("rule", "dp"), default="rule", help="rule-based (default) or the DP optimum")
+    p.add_argument("--strategy", choices=STRATEGIES, default="rule",
+                   help="rule (Fig. 4, default), rule-tuned (its thresholds tuned for the design: [strategy.tuned], "
+                        "else tuned first on [study] tuning_cycles), instant (threshold-free) or dp (the optimum)")
     p.add_argument("--split", choices=SPLIT_METHODS, help="speed-split solver in speed coupling (default: config)")
     p.add_argument("--no-regen", action="store_true", help="no regenerative braking (friction brakes only)")
     p.add_argument("--motor-model", choices=MOTOR_MODELS, help="motor loss model (default: config, param-pm100)")
@@ -98,13 +111,15 @@ def evaluate_cycle(cfg: Config, cycle: DriveCycle, powertrain: str = "dual", k: 
         The single-motor baseline or the planetary dual-motor car.
     k, i1, i0 : float, optional
         The design (None: the configuration's; the single-motor car takes only ``i0``).
-    strategy_name : {"rule", "dp"}
-        Rule-based control or the DP optimum (dual only).
+    strategy_name : {"rule", "rule-tuned", "instant", "dp"}
+        The rule, an implementable policy of :mod:`formulations.policies` or the DP optimum (dual only).
 
     Returns
     -------
     dict
-        The ``evaluate --json`` keys (DESIGN §7).
+        The ``evaluate --json`` keys (DESIGN §7); with a policy also ``strategy``, ``dc_energy_kwh``,
+        ``transition_kwh``, ``shifts``, ``shifts_per_km`` (the DP's transition accounting) and, for ``rule-tuned``,
+        ``tuned`` (the thresholds) and ``tuned_now`` (True when they were tuned by this call, with a ``note``).
     """
     vehicle, battery = build_vehicle(cfg), build_battery(cfg)
     soc_init = cfg.get("battery", "soc_init")
@@ -119,15 +134,36 @@ def evaluate_cycle(cfg: Config, cycle: DriveCycle, powertrain: str = "dual", k: 
     design = PlanetaryDesign(*(getattr(d, n) if v is None else v for n, v in given.items()))
     dual = DualMotorPowertrain(build_motor(cfg, "mg1"), build_motor(cfg, "mg2"), design.k, design.i1, design.i0)
     if strategy_name == "dp":
-        from solvers.dp import evaluate_dp
-
         return evaluate_dp(cycle, vehicle, dual, strategy, soc_init=soc_init, battery=battery)
-    return simulate_dual(cycle, vehicle, dual, strategy, battery=battery, soc_init=soc_init).summary()
+    if strategy_name == "rule":
+        return simulate_dual(cycle, vehicle, dual, strategy, battery=battery, soc_init=soc_init).summary()
+    if strategy_name not in POLICY_NAMES:
+        raise InputError(f"--strategy: unknown {strategy_name!r}; choose one of {', '.join(STRATEGIES)}")
+    tuned, note = None, None
+    if strategy_name == "rule-tuned":
+        tuned = build_tuned_rule(cfg)
+        if tuned is None or not tuned.matches(design.k, design.i1, design.i0):
+            names = [resolve_cycle_name(n) for n in cfg.get("study", "tuning_cycles")]
+            tuned = tune_rule([load_cycle(n) for n in names], vehicle, dual, strategy,
+                              shift_weight_j=tuning_shift_weight_j(cfg))[0]
+            note = (f"[strategy.tuned] has no values for k={design.k:g}, i1={design.i1:g}, i0={design.i0:g}: tuned "
+                    f"the rule on {', '.join(names)}: {tuned.mg1_max_speed_kmh:g} / {tuned.mg2_max_speed_kmh:g} km/h, "
+                    f"hysteresis {tuned.hysteresis_kmh:g} km/h (put them in [strategy.tuned] to reuse them)")
+    run = run_policy(strategy_name, cycle, vehicle, dual, strategy, tuned=tuned, instant=build_instant_policy(cfg),
+                     battery=battery, soc_init=soc_init)
+    out = run.summary()
+    if strategy_name == "rule-tuned":
+        out["tuned_now"] = note is not None
+        if note is not None:
+            out["note"] = note
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     summary = evaluate(args)
+    if summary.get("note"):
+        print(f"note: {summary['note']}", file=sys.stderr)
     if args.json:
         print(json.dumps(jsonable(summary), sort_keys=True))
         return 0
@@ -141,6 +177,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  modes (moving time): MG1 {share['mg1']:.1f} %, MG2 {share['mg2']:.1f} %, dual {share['dual']:.1f} %")
     miss = summary["trace_miss"]
     print(f"  trace misses: {miss['steps']} steps, largest shortfall {miss['max_shortfall_kw']:.2f} kW")
+    if "dc_energy_kwh" in summary:
+        print(f"  {summary['strategy']}: DC-bus energy incl. rotor/shift transitions "
+              f"{summary['dc_energy_kwh']:.4f} kWh, "
+              f"{summary['shifts']} shifts ({summary['shifts_per_km']:.2f}/km)")
     return 0
 
 

@@ -49,7 +49,7 @@ beside the donors but cannot become the default.
 
 Fit. Bounded least squares (:func:`scipy.optimize.least_squares`, trust-region reflective) on the exact
 simulator, started from the best point of a grid: the loss parameters on nodes (geometric in s; a k_c × k_e
-grid for the free model) and, at each node, one vectorised simulation of all auxiliary loads on 7 nodes
+grid for the free model) and, at each node, one vectorised simulation of all auxiliary loads on 5 nodes
 (``auxiliary_power_w`` as an array, one battery run), a cubic in P_aux. ``fit_error_pct`` = RMS of the
 three relative errors, %.
 
@@ -123,7 +123,7 @@ FREE_MODEL = "free"
 FREE_BOUNDS = {"kc": (0.0, 0.2), "ke": (0.0, 0.02)}
 LOW_EFFICIENCY = 0.80
 PREMISE_CYCLE = "UDDS"
-AUX_NODES = 7  # a cubic in P_aux through 7 nodes reproduces the simulator to < 1e-6 (relative)
+AUX_NODES = 5  # a cubic in P_aux through 5 nodes reproduces the simulator to < 1e-6 (relative)
 IDENTIFIED_HALF_WIDTH = 0.5  # of the bound range
 # rounding of the shipped default (and of what a run applies): 0.1 W of P_aux, 1e-4 of the loss scale
 AUX_DECIMALS_KW = 4
@@ -304,9 +304,9 @@ def _rms_pct(residuals: np.ndarray, axis=0) -> np.ndarray:
 def _nodes(candidate: Candidate, quick: bool) -> list[np.ndarray]:
     """Nodes of the loss parameters (geometric in the loss scale, uniform in the free coefficients)."""
     if candidate.name == FREE_MODEL:
-        n = 5 if quick else 7
+        n = 4 if quick else 6
         return [np.linspace(lo, hi, n) for lo, hi in zip(candidate.lower[1:], candidate.upper[1:], strict=True)]
-    n = 9 if quick else 17
+    n = 7 if quick else 11
     return [np.geomspace(*LOSS_SCALE_BOUNDS, n)]
 
 
@@ -646,6 +646,24 @@ def _free_model_note(ctx: StudyContext, fit: Fit, targets: Targets) -> dict:
             "note": "not a --motor-model name: reported beside the donors, never the default"}
 
 
+def convex_twin(model: str) -> str:
+    """The model the convex programs (CasADi/CVXPY split, relaxation certificate, ratio NLP) need: a parametric
+    model itself, a map model's fitted parametric twin (``map-<donor>`` -> ``param-<donor>``).
+
+    Parameters
+    ----------
+    model : str
+        A ``--motor-model`` name.
+
+    Returns
+    -------
+    str
+        A parametric (convex) model name, or ``ideal``.
+    """
+    family, _, donor = model.partition("-")
+    return f"param-{donor}" if family == "map" else model
+
+
 def shipped_default(ident: Identification) -> dict[str, dict]:
     """The configuration values the identification chooses (rounded as the shipped default records them)."""
     fit = ident.chosen
@@ -708,6 +726,8 @@ def _results(ident: Identification, applied: bool) -> dict:
         "chosen": {"model": ident.chosen_model, "aux_kw": default["vehicle"]["auxiliary_power_kw"],
                    "loss_scale": default["motors"]["loss_scale"], "regen": default["strategy"]["regen"]},
         "applied": applied,
+        # a map winner would need its parametric twin in the convex programs; a parametric winner is its own
+        "convex_programs_model": convex_twin(ident.chosen_model),
         "rule": "lowest hold-out error among --motor-model names; choosing by the hold-out leaves no untouched "
                 "published number to test the choice",
         "targets": {"single_kwh": t.single_kwh, "saving_pct_paper": t.saving_pct},

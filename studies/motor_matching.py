@@ -46,6 +46,7 @@ from formulations.transmission import (
 )
 from formulations.units import W_PER_KW
 from formulations.vehicle import Vehicle, p_max_grade_w, round_up
+from iotools.config import paper_motor_spec
 from iotools.paths import paper_values
 from studies.common import StudyContext, StudyResult, pct_diff
 from studies.cycle_stats import CycleEntry, statistics_of, study_cycles
@@ -133,7 +134,7 @@ def run(ctx: StudyContext) -> StudyResult:
     # eq. (14) is ∝ 1/i_MGX: the ratio at which the paper's 145 N·m is exactly the minimum
     mg1["paper_torque_implied_ratio"] = float(mg1_min_torque_nm(vehicle, 1.0)) / t6["mg1"]["max_torque_nm"]
     mg1["paper_torque_grade_pct"] = {
-        d: float(mg1_max_grade_pct(DESIGNS[d].k, DESIGNS[d].i0, vehicle)) for d in DESIGNS
+        d: float(mg1_max_grade_pct(DESIGNS[d].k, DESIGNS[d].i0, vehicle, paper_motor_spec("mg1"))) for d in DESIGNS
     }
     for block, key in ((mg1, "mg1"), (mg2, "mg2")):
         block["deviation_pct"] = {

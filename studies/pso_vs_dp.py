@@ -36,12 +36,16 @@ import pandas as pd
 
 from formulations.design import PlanetaryDesign
 from formulations.planetary import DualMotorPowertrain
+from formulations.policies import TunedRule
 from formulations.transmission import mg1_ratio, mg2_ratio
 from formulations.units import J_PER_KWH
+from iotools.config import build_instant_policy, tuning_shift_weight_j
+from solvers.codesign import CodesignObjective, run_codesign_pso
 from solvers.dp import DEFAULT_SHORTFALL_PENALTY, TransitionCosts, resimulate, solve_dp
 from solvers.dp_bounds import joint_lower_bound
 from solvers.grid import run_refined_grid
 from solvers.objective import DesignObjective, objective_cycles, resolve_cycle_name
+from solvers.policies import PolicyObjective, run_policy, tune_rule
 from solvers.pso import PsoResult, run_pso
 from solvers.simulate import simulate_dual
 from studies.common import StudyContext, StudyResult, pso_design
@@ -119,15 +123,22 @@ def _pso_design(ctx: StudyContext, objective: DesignObjective) -> tuple[dict, Ps
     return out, pso
 
 
-def _control_level(ctx: StudyContext, objective: DesignObjective, design: PlanetaryDesign, n_speeds: int):
+def _control_level(ctx: StudyContext, objective: DesignObjective, design: PlanetaryDesign, n_speeds: int,
+                   policy: str | None = None, policy_options: dict | None = None):
     """Rule-based vs DP for one design on each objective cycle (DP policy re-simulated with the configured
-    battery)."""
+    battery); with ``policy`` also that implementable policy (``policy_options``: ``tuned``/``instant`` of
+    :func:`solvers.policies.run_policy`), whose split points join the DP's states (DP ≤ policy exactly)."""
     powertrain = DualMotorPowertrain(objective.mg1, objective.mg2, design.k, design.i1, design.i0)
     costs = TransitionCosts.for_powertrain(powertrain)
     battery = ctx.battery
     per_cycle = {}
     for cycle in objective.cycles:
-        dp = solve_dp(cycle, objective.vehicle, powertrain, objective.strategy, n_speeds, costs)
+        run = None
+        if policy is not None:
+            run = run_policy(policy, cycle, objective.vehicle, powertrain, objective.strategy, costs=costs,
+                             battery=False, **(policy_options or {}))
+        dp = solve_dp(cycle, objective.vehicle, powertrain, objective.strategy, n_speeds, costs,
+                      references=[run.trajectory()] if run is not None else ())
         resim, resim_j = resimulate(dp, objective.vehicle, powertrain, objective.strategy, battery=battery,
                                     soc_init=objective.soc_init)
         rule = simulate_dual(cycle, objective.vehicle, powertrain, objective.strategy, battery=battery,
@@ -146,7 +157,103 @@ def _control_level(ctx: StudyContext, objective: DesignObjective, design: Planet
             "dp_soc_energy_kwh": float(resim.energies_kwh()[0]),
             "resim_rel_error": float(abs(resim_j[0] - dp.dc_energy_j[0]) / dp.dc_energy_j[0]),
         }
+        if run is not None:
+            e = float(run.dc_energy_kwh[0])
+            per_cycle[cycle.name].update({
+                "policy": policy, "policy_energy_kwh": e, "policy_shifts": int(run.shifts[0]),
+                "policy_gap_pct": 100.0 * (e - float(dp.dp_energy_kwh[0])) / float(dp.dp_energy_kwh[0]),
+            })
     return per_cycle, costs
+
+
+@dataclass
+class Codesign:
+    """The co-design PSO's result: ratios designed together with the controller (cached per context).
+
+    Attributes
+    ----------
+    policy : str
+        The policy it designed for (``[study] codesign_policy``).
+    design : PlanetaryDesign
+        The co-designed ratios.
+    tuned : TunedRule or None
+        ``rule-tuned``: the rule's thresholds found with them.
+    energy_kwh : float
+        The policy's DC-bus energy incl. transition costs over the objective's cycles, kWh.
+    history : pandas.DataFrame
+        The convergence (one row per iteration).
+    summary : dict
+        JSON-ready result of the run (settings, per-cycle energies, seeds).
+    """
+
+    policy: str
+    design: PlanetaryDesign
+    tuned: TunedRule | None
+    energy_kwh: float
+    history: pd.DataFrame
+    summary: dict
+
+
+def codesign_sizes(ctx: StudyContext) -> tuple[int, int]:
+    """Swarm size and iterations of the co-design PSO (``[study] codesign_population/iterations``; quick: 8 × 4)."""
+    if ctx.quick:
+        return 8, 4
+    study = ctx.config.section("study")
+    return int(study["codesign_population"]), int(study["codesign_iterations"])
+
+
+def run_codesign(ctx: StudyContext) -> Codesign:
+    """The PSO of (k, i1, i0) under the configured best policy (``[study] codesign_policy``), beside the paper's
+    rule-based PSO; runs once per context (cached).
+
+    The objective is the policy's DC-bus energy including the DP's transition costs over the objective's cycles
+    (:class:`solvers.policies.PolicyObjective`; ``rule-tuned``: the PSO over the ratios *and* the rule's
+    thresholds, :class:`solvers.codesign.CodesignObjective`). Its initial swarm is the Latin hypercube with the
+    rule-based PSO's design and the configured default design in front, so the co-design is never worse under
+    the policy than either. It is smaller than the paper's PSO (``codesign_population`` × ``codesign_iterations``,
+    20 × 25 by default): one evaluation under a policy costs about ten rule-based ones (every mode is evaluated
+    at every interval), and the seeded swarm converges in that budget (``codesign_convergence``).
+    """
+    shared = _shared(ctx)
+    if "codesign" not in shared:
+        base = build_objective(ctx)
+        rule_pso, _ = _pso_design(ctx, base)
+        d = ctx.design
+        seeds = [[rule_pso["k"], rule_pso["i1"], rule_pso["i0"]], [d.k, d.i1, d.i0]]
+        policy = str(ctx.config.get("study", "codesign_policy"))
+        pop, gen = codesign_sizes(ctx)
+        if policy == "rule-tuned":
+            st = base.strategy
+            co = CodesignObjective(base, tuning_shift_weight_j(ctx.config))
+            r = run_codesign_pso(co, pop, gen, seed=ctx.seed, progress=ctx.options.progress,
+                                 seeds=[x + [st.mg1_max_speed_kmh, st.mg2_max_speed_kmh, st.hysteresis_kmh]
+                                        for x in seeds])
+            shared["codesign"] = Codesign(policy, r.design, r.thresholds, r.energy_kwh, r.history, r.as_dict())
+        else:
+            obj = PolicyObjective(cycles=base.cycles, vehicle=base.vehicle, mg1=base.mg1, mg2=base.mg2,
+                                  strategy=base.strategy, soc_init=base.soc_init, policy=policy,
+                                  instant=build_instant_policy(ctx.config))
+            r = run_pso(obj, pop, gen, seed=ctx.seed, progress=ctx.options.progress, initial=seeds)
+            summary = r.as_dict() | {"policy": policy, "seed_designs": seeds,
+                                     "energy_note": "DC-bus energy incl. the DP's transition costs"}
+            shared["codesign"] = Codesign(policy, r.design, None, r.energy_kwh, r.history, summary)
+    return shared["codesign"]
+
+
+def policy_options(ctx: StudyContext, policy: str, objective: DesignObjective, design: PlanetaryDesign,
+                   tuned: TunedRule | None = None) -> dict:
+    """``run_policy`` options of ``policy`` for ``design``: the instant policy's parameters, or the rule tuned for
+    the design (``tuned`` if given, else tuned now on ``[study] tuning_cycles``)."""
+    if policy == "instant":
+        return {"instant": build_instant_policy(ctx.config)}
+    if policy == "rule-tuned":
+        if tuned is None:
+            pt = DualMotorPowertrain(objective.mg1, objective.mg2, design.k, design.i1, design.i0)
+            cycles = objective_cycles([resolve_cycle_name(n) for n in ctx.config.get("study", "tuning_cycles")])
+            tuned = tune_rule(cycles, objective.vehicle, pt, objective.strategy,
+                              shift_weight_j=tuning_shift_weight_j(ctx.config))[0]
+        return {"tuned": tuned}
+    return {}
 
 
 def _joint(ctx, objective: DesignObjective, grid_table: pd.DataFrame, s: Sizes, costs: TransitionCosts,
@@ -180,7 +287,11 @@ def run(ctx: StudyContext) -> StudyResult:
     grid = run_refined_grid(objective, s.grid_step, s.coarse_step, s.window, s.n_best, progress=ctx.options.progress)
     design_gap = 100.0 * (pso["energy_kwh"] - grid.best_energy_kwh) / grid.best_energy_kwh
     design = PlanetaryDesign(pso["k"], pso["i1"], pso["i0"])
-    per_cycle, costs = _control_level(ctx, objective, design, s.dp_speeds)
+    co = run_codesign(ctx)
+    per_cycle, costs = _control_level(ctx, objective, design, s.dp_speeds, co.policy,
+                                      policy_options(ctx, co.policy, objective, design))
+    co_cycle, _ = _control_level(ctx, objective, co.design, s.dp_speeds, co.policy,
+                                 policy_options(ctx, co.policy, objective, co.design, co.tuned))
     rule_total = sum(c["rule_energy_kwh"] for c in per_cycle.values())
     dp_total = sum(c["dp_energy_kwh"] for c in per_cycle.values())
     control_gap = 100.0 * (rule_total - dp_total) / rule_total
@@ -204,6 +315,7 @@ def run(ctx: StudyContext) -> StudyResult:
         "joint_lower_bound_kwh": joint["joint_lower_bound_kwh"],
         "joint_upper_bound_kwh": rule_total,
         "joint": joint,
+        "codesign": _codesign_block(co, design, per_cycle, co_cycle, joint),
         "objective": {
             "cycles": objective.cycle_names,
             "paper_cycles": ["China_CITY", "Zibo_suburban", "UDDS"],
@@ -221,14 +333,55 @@ def run(ctx: StudyContext) -> StudyResult:
     tables = {"pso_vs_dp": _table(results, grid.best)}
     if pso_run is not None:
         tables["pso_convergence"] = pso_run.history.copy()
+    tables["pso_vs_dp_codesign"] = _codesign_table(results["codesign"])
+    tables["codesign_convergence"] = co.history.copy()
     summary = [
         f"PSO k={pso['k']:.3f}, i1={pso['i1']:.3f}, i0={pso['i0']:.3f}: {pso['energy_kwh']:.4f} kWh; grid "
         f"k={grid.best.k:g}, i1={grid.best.i1:g}, i0={grid.best.i0:g}: {grid.best_energy_kwh:.4f} kWh "
         f"(design gap {design_gap:+.3f} %)",
         f"rule {rule_total:.4f} vs DP {dp_total:.4f} kWh (control gap {control_gap:.2f} %); joint lower bound "
         + (f"{joint['joint_lower_bound_kwh']:.4f} kWh" if joint["joint_lower_bound_kwh"] is not None else "n/a"),
+        results["codesign"]["note"],
     ]
     return StudyResult(NAME, results, tables, summary)
+
+
+def _codesign_block(co: Codesign, pso_design_: PlanetaryDesign, pso_cycles: dict, co_cycles: dict, joint: dict) -> dict:
+    """The rule-based PSO's design and the co-designed one under the rule, the policy and the DP (sums over the
+    objective's cycles, DC-bus energy incl. transition costs), which is better under each, and the joint bound."""
+    def totals(cycles: dict) -> dict:
+        return {f"{c}_energy_kwh": sum(v[f"{c}_energy_kwh"] for v in cycles.values()) for c in ("rule", "policy", "dp")}
+
+    designs = {"pso": {"k": pso_design_.k, "i1": pso_design_.i1, "i0": pso_design_.i0, **totals(pso_cycles)},
+               "codesign": {"k": co.design.k, "i1": co.design.i1, "i0": co.design.i0, **totals(co_cycles)}}
+    better = {c: min(designs, key=lambda d: (designs[d][f"{c}_energy_kwh"], d)) for c in ("rule", "policy", "dp")}
+    changed = len(set(better.values())) > 1
+    lower = joint.get("joint_lower_bound_kwh")
+    note = (f"co-design under {co.policy}: k={co.design.k:.3f}, i1={co.design.i1:.3f}, i0={co.design.i0:.3f}; "
+            f"better design under rule / {co.policy} / DP: {better['rule']} / {better['policy']} / {better['dp']} "
+            f"({'the ranking changes' if changed else 'the ranking does not change'})")
+    return {
+        "policy": co.policy, "run": co.summary,
+        "tuned": co.tuned.as_dict() if co.tuned is not None else None,
+        "designs": designs, "better_design": better, "ranking_changed": changed,
+        "joint_lower_bound_kwh": lower,
+        "policy_gap_to_joint_bound_pct": None if lower is None else
+        100.0 * (designs["codesign"]["policy_energy_kwh"] - lower) / lower,
+        "per_cycle": {"pso": pso_cycles, "codesign": co_cycles},
+        "note": note,
+    }
+
+
+def _codesign_table(block: dict) -> pd.DataFrame:
+    """One row per (design, controller): the rule-based PSO's and the co-designed design under rule, policy, DP."""
+    rows = []
+    for name, d in block["designs"].items():
+        for controller in ("rule", "policy", "dp"):
+            rows.append({"design": name, "k": d["k"], "i1": d["i1"], "i0": d["i0"],
+                         "controller": block["policy"] if controller == "policy" else controller,
+                         "energy_kwh": d[f"{controller}_energy_kwh"],
+                         "better_under_this_controller": block["better_design"][controller] == name})
+    return pd.DataFrame(rows)
 
 
 def _table(r: dict, grid_best: PlanetaryDesign) -> pd.DataFrame:

@@ -42,6 +42,7 @@ STUDIES: dict[str, str] = {
     "energy_comparison": "studies.energy_comparison",
     "relaxation": "studies.relaxation",
     "pso_vs_dp": "studies.pso_vs_dp",
+    "controller": "studies.controller",
     "performance": "studies.performance",
     "pareto": "studies.pareto",
 }

@@ -18,7 +18,8 @@ from hypothesis import strategies as st
 
 from formulations.battery import BatteryPack, CellData, simulate_pack
 from formulations.errors import InputError
-from iotools.components import default_pack, load_cell
+from iotools.components import load_cell
+from iotools.config import paper_pack
 
 COMPONENTS = Path(__file__).resolve().parents[1] / "data" / "components"
 
@@ -58,14 +59,14 @@ def test_shipped_cells_are_the_csv_files():
 
 @pytest.mark.parametrize(("soc", "ocv"), [(0.0, 3.2285), (0.5, 3.6797), (1.0, 4.1444)])
 def test_published_samsung_ocv_and_pack_voltage(soc, ocv):
-    pack = default_pack()
+    pack = paper_pack()
     # README: Samsung 94 Ah OCV at 0/50/100 % SOC, 25 °C; pack = 98 cells in series
     assert float(pack.ocv_v(soc)) == pytest.approx(98 * ocv, rel=1e-12)
 
 
 @pytest.mark.parametrize(("cell", "published_mohm"), [("samsung94", 46.4), ("saft6", 23.8)])
 def test_pack_resistance_scaling_matches_published_value(cell, published_mohm):
-    pack = BatteryPack(load_cell(cell))
+    pack = BatteryPack(load_cell(cell), 98, 145.0, 360.0)  # the paper's pack (Table 6)
     c = load_cell(cell)
     r_cell = float(np.interp(0.5, c.soc, c.r_dis_ohm))
     # ADVISOR's ess_res_scale_fun: R_pack = n_s·R_cell·C_cell/C_pack
@@ -77,7 +78,7 @@ def test_pack_resistance_scaling_matches_published_value(cell, published_mohm):
 
 
 def test_charging_selects_the_charge_resistance():
-    pack = default_pack()
+    pack = paper_pack()
     soc = np.array([0.12, 0.5, 0.93])
     r_chg = 98 * np.interp(soc, SAMSUNG["soc"], SAMSUNG["r_chg_ohm"]) * 94.0 / 145.0
     r_dis = 98 * np.interp(soc, SAMSUNG["soc"], SAMSUNG["r_dis_ohm"]) * 94.0 / 145.0
@@ -89,7 +90,7 @@ def test_charging_selects_the_charge_resistance():
 
 def test_nominal_energy_is_u_times_c():
     # Table 6: 360 V × 145 Ah = 52.2 kWh = 187.92 MJ
-    assert default_pack().nominal_energy_j == pytest.approx(360.0 * 145.0 * 3600.0, rel=1e-15)
+    assert paper_pack().nominal_energy_j == pytest.approx(360.0 * 145.0 * 3600.0, rel=1e-15)
     assert BatteryPack(load_cell("saft6"), 10, 20.0, 40.0).nominal_energy_j == pytest.approx(40 * 20 * 3600, rel=1e-15)
 
 
@@ -102,14 +103,14 @@ def test_pack_rejects_bad_parameters(args):
 @pytest.mark.parametrize("soc_init", [0.0, -0.1, 1.0001, float("nan")])
 def test_simulate_pack_rejects_bad_initial_soc(soc_init):
     with pytest.raises(InputError):
-        simulate_pack(default_pack(), [1e3], [1.0], soc_init)
+        simulate_pack(paper_pack(), [1e3], [1.0], soc_init)
 
 
 # --------------------------------------------------------------------------- current and SOC
 @pytest.mark.parametrize("soc", [0.2, 0.55, 0.9])
 @pytest.mark.parametrize("power", [-60e3, -5e3, 1.0, 20e3, 80e3, 400e3])
 def test_current_is_the_rint_closed_form(soc, power):
-    trace = simulate_pack(default_pack(), [[power]], [1.0], soc)
+    trace = simulate_pack(paper_pack(), [[power]], [1.0], soc)
     u, r = _pack_u_r(soc, power)
     # one interval: OCV and R at soc_init, I = (U − sqrt(U² − 4RP))/(2R) (same root, other algebra)
     assert float(trace.current_a[0, 0]) == pytest.approx(_current_closed_form(u, r, power), rel=1e-10)
@@ -120,7 +121,7 @@ def test_current_is_the_rint_closed_form(soc, power):
 def test_power_above_matched_load_is_capped_and_flagged():
     u, r = _pack_u_r(0.5, 1.0)
     p_max = u * u / (4 * r)  # maximum deliverable terminal power of a Rint source
-    trace = simulate_pack(default_pack(), [[1.01 * p_max, 0.99 * p_max]], [1e-6, 1e-6], 0.5)
+    trace = simulate_pack(paper_pack(), [[1.01 * p_max, 0.99 * p_max]], [1e-6, 1e-6], 0.5)
     assert trace.over_limit[0].tolist() == [True, False]
     assert float(trace.current_a[0, 0]) == pytest.approx(u / (2 * r), rel=1e-6)  # capped at the matched-load current
     assert float(trace.current_a[0, 1]) == pytest.approx(_current_closed_form(u, r, 0.99 * p_max), rel=1e-6)
@@ -129,7 +130,7 @@ def test_power_above_matched_load_is_capped_and_flagged():
 def test_lossless_cell_gives_current_p_over_u_and_zero_power_keeps_soc():
     soc = np.array([0.0, 1.0])
     cell = CellData("ideal", soc, np.array([3.5, 4.0]), np.zeros(2), np.zeros(2), 94.0, "lossless")
-    pack = BatteryPack(cell)
+    pack = BatteryPack(cell, 98, 145.0, 360.0)
     trace = simulate_pack(pack, [[36e3, 0.0, -18e3]], [1.0, 1.0, 1.0], 0.6)
     u = 98 * (3.5 + 0.6 * 0.5)
     # R → 0 limit of the Rint root: I = P/U (the code's stable form has no 0/0 here)
@@ -160,7 +161,7 @@ def test_soc_fixed_point_equals_the_explicit_sequential_loop(seed, n, soc_init):
     n_designs = 3
     power = rng.uniform(-60e3, 80e3, (n_designs, n))
     dt = rng.uniform(0.5, 20.0, n)  # uneven intervals, as on real-road traces
-    trace = simulate_pack(default_pack(), power, dt, soc_init)
+    trace = simulate_pack(paper_pack(), power, dt, soc_init)
     assert trace.soc.shape == (n_designs, n + 1)
     for d in range(n_designs):
         soc, current = _soc_by_explicit_loop(power[d], dt, soc_init)
@@ -173,5 +174,5 @@ def test_soc_drops_by_charge_over_capacity():
     # a constant current draw: ΔSOC = I·t/(3600·C); choose P so that I is 145 A (1 C) in the first step
     u, r = _pack_u_r(0.9, 1.0)
     p = (u - 145.0 * r) * 145.0
-    trace = simulate_pack(default_pack(), [[p]], [36.0], 0.9)
+    trace = simulate_pack(paper_pack(), [[p]], [36.0], 0.9)
     assert float(trace.soc[0, 1]) == pytest.approx(0.9 - 145.0 * 36.0 / (3600.0 * 145.0), rel=1e-12)  # 1 C, 36 s

@@ -4,10 +4,11 @@ import pytest
 
 from formulations.design import PAPER_OPTIMIZED_DESIGN
 from formulations.errors import InputError
-from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 from formulations.strategy import RuleBasedStrategy
-from formulations.vehicle import Vehicle
 from iotools.config import (
+    BASELINE_SPEC,
+    MG1_SPEC,
+    MG2_SPEC,
     SCHEMA,
     build_battery,
     build_design,
@@ -15,12 +16,13 @@ from iotools.config import (
     build_strategy,
     build_vehicle,
     load_config,
+    paper_vehicle,
 )
 
 
 def test_defaults_are_the_papers_setup():
     cfg = load_config()
-    assert build_vehicle(cfg) == Vehicle()
+    assert build_vehicle(cfg) == paper_vehicle()
     for which, spec in (("mg1", MG1_SPEC), ("mg2", MG2_SPEC), ("baseline", BASELINE_SPEC)):
         assert build_motor_spec(cfg, which) == spec
     assert build_strategy(cfg) == RuleBasedStrategy()

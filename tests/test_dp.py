@@ -10,12 +10,11 @@ import pytest
 
 from formulations.demand import wheel_demand
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
-from formulations.vehicle import Vehicle
 from iotools.components import make_motor
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.dp import (
     MODE_REST,
@@ -30,7 +29,7 @@ from solvers.dp import (
 from solvers.dp_bounds import per_step_bound_j
 from solvers.simulate import simulate_dual
 
-VEHICLE = Vehicle()
+VEHICLE = paper_vehicle()
 MG1, MG2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
 # the paper's two designs, our PSO's region and an off-centre feasible design
 DESIGNS = np.array([[2.4, 1.8, 4.1], [2.6, 1.9, 3.7], [2.03, 2.01, 3.59], [3.2, 3.0, 2.8]])

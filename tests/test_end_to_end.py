@@ -88,14 +88,14 @@ def test_quick_run_is_byte_identical_for_a_seed(quick_run, tmp_path):
 
 def test_quick_run_writes_every_table_figure_and_the_report(quick_run):
     from report.compile import tex_engine
-    from report.registry import FIGURES, TABLES
+    from report.registry import FIGURES, OPTIONAL_FIGURES, TABLES
     from studies.reproduce_tables import STUDIES
 
     results = json.loads((quick_run / "results.json").read_text())
     assert set(STUDIES) <= set(results)  # every study ran and filled its key
-    for stem in set(TABLES) | set(FIGURES):
+    for stem in (set(TABLES) | set(FIGURES)) - OPTIONAL_FIGURES:  # the atlas figure needs `studies.atlas` first
         assert (quick_run / "tables" / f"{stem}.csv").is_file(), stem
-    for stem in FIGURES:
+    for stem in set(FIGURES) - OPTIONAL_FIGURES:
         assert (quick_run / "figures" / f"{stem}.png").stat().st_size > 5000, stem
     assert (quick_run / "report.tex").is_file()
     if tex_engine() is not None:

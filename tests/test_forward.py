@@ -6,14 +6,13 @@ import pytest
 from formulations.cycle import DriveCycle
 from formulations.design import PAPER_OPTIMIZED_DESIGN as D
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC
 from formulations.planetary import DualMotorPowertrain
-from formulations.vehicle import Vehicle
 from iotools.components import make_motor
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.forward import PIDriver, compare_with_backward, simulate_forward
 
-V = Vehicle()
+V = paper_vehicle()
 CAR = DualMotorPowertrain(make_motor(MG1_SPEC), make_motor(MG2_SPEC), D.k, D.i1, D.i0)
 
 

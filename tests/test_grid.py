@@ -5,6 +5,7 @@ import pytest
 
 from formulations.errors import InputError
 from formulations.transmission import SearchBox, is_feasible, search_box
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.grid import design_grid, evaluate_designs, run_grid, run_refined_grid
 from solvers.objective import DesignObjective
@@ -18,7 +19,7 @@ def objective():
 
 
 def test_grid_points_are_multiples_of_the_step_inside_the_box():
-    box = search_box()
+    box = search_box(paper_vehicle(), MG1_SPEC, MG2_SPEC)
     for step in (0.05, 0.1):
         g = design_grid(box, step)
         assert np.all(g >= box.lower - 1e-12) and np.all(g <= box.upper + 1e-12)
@@ -32,10 +33,10 @@ def test_only_designs_passing_19_21_are_simulated(objective):
     designs = design_grid(BOX, 0.2)
     before = objective.n_evaluations
     table = evaluate_designs(objective, designs, progress=False)
-    passed = is_feasible(*designs.T, objective.vehicle)
+    passed = is_feasible(*designs.T, objective.vehicle, MG1_SPEC, MG2_SPEC)
     assert 0 < passed.sum() < len(designs)
     assert len(table) == passed.sum() == objective.n_evaluations - before
-    assert is_feasible(table.k, table.i1, table.i0, objective.vehicle).all()
+    assert is_feasible(table.k, table.i1, table.i0, objective.vehicle, MG1_SPEC, MG2_SPEC).all()
 
 
 def test_grid_optimum_is_the_minimum_of_its_table_and_chunk_independent(objective):

@@ -18,9 +18,6 @@ from hypothesis import strategies as st
 
 from formulations.errors import InputError
 from formulations.motor import (
-    BASELINE_SPEC,
-    MG1_SPEC,
-    MG2_SPEC,
     LossCoefficients,
     MotorSpec,
     envelope_constraint_values,
@@ -30,6 +27,7 @@ from formulations.motor import (
     torque_at_power_nm,
 )
 from iotools.components import MOTOR_MODELS, make_motor
+from iotools.config import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 
 COMPONENTS = Path(__file__).resolve().parents[1] / "data" / "components"
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm

@@ -18,7 +18,7 @@ import pandas as pd
 import pytest
 
 from formulations.errors import InputError
-from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, MapMotor, MotorSpec
+from formulations.motor import MapMotor, MotorSpec
 from formulations.programs.split import motors_supported
 from iotools.components import (
     DONORS,
@@ -28,6 +28,7 @@ from iotools.components import (
     make_motor,
     refit_donor_rows,
 )
+from iotools.config import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 from iotools.motor_map import read_map_points, read_motor_map, read_torque_envelope
 
 RPM = 2.0 * math.pi / 60.0

@@ -10,6 +10,7 @@ from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
 from formulations.transmission import constraint_values, is_feasible, search_box
 from formulations.units import J_PER_KWH
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective, objective_cycles, resolve_cycle_name
 from solvers.simulate import simulate_dual
@@ -43,7 +44,7 @@ def test_energy_is_the_simulators_dc_bus_energy(udds):
     r = simulate_dual(udds, obj.vehicle, DualMotorPowertrain(obj.mg1, obj.mg2, *x.T), battery=False)
     expected = (r.battery_power_w * r.dt_s).sum(axis=1) / J_PER_KWH
     np.testing.assert_array_equal(v.per_cycle_kwh[:, 0], expected)  # same call, same numbers
-    np.testing.assert_array_equal(v.constraints[:, :3], constraint_values(*x.T, obj.vehicle))
+    np.testing.assert_array_equal(v.constraints[:, :3], constraint_values(*x.T, obj.vehicle, MG1_SPEC, MG2_SPEC))
     assert v.feasible.all()
 
 
@@ -96,7 +97,7 @@ def test_terminal_and_soc_measures_rank_designs_alike(udds):
     # room for near-ties).
     rng = np.random.default_rng(0)
     x = np.column_stack([rng.uniform(1.6, 3.6, 60), rng.uniform(1.2, 3.0, 60), rng.uniform(2.5, 5.0, 60)])
-    x = x[is_feasible(*x.T, DesignObjective(cycles=[udds]).vehicle)][:15]
+    x = x[is_feasible(*x.T, DesignObjective(cycles=[udds]).vehicle, MG1_SPEC, MG2_SPEC)][:15]
     assert len(x) >= 10
     terminal = DesignObjective(cycles=[udds]).evaluate(x).energy_kwh
     soc = DesignObjective(cycles=[udds], measure="soc").evaluate(x).energy_kwh
@@ -104,14 +105,14 @@ def test_terminal_and_soc_measures_rank_designs_alike(udds):
 
 
 def test_search_box_comes_from_the_constraints():
-    box = search_box()
+    box = search_box(paper_vehicle(), MG1_SPEC, MG2_SPEC)
     v = DesignObjective(cycles=[load_cycle("NEDC")]).vehicle
     (k_lo, i1_lo, i0_lo), (k_hi, i1_hi, i0_hi) = box.lower, box.upper
     assert (k_lo, k_hi) == (1.5, 4.0)
     # i0 bounds are where (19) and (20) become active at the extreme k; i1's upper where (21) does
-    assert constraint_values(k_hi, 2.0, i0_lo, v)[0] == pytest.approx(0.0, abs=1e-12)
-    assert constraint_values(k_lo, 2.0, i0_hi, v)[1] == pytest.approx(0.0, abs=1e-12)
-    assert constraint_values(k_hi, i1_hi, i0_lo, v)[2] == pytest.approx(0.0, abs=1e-12)
+    assert constraint_values(k_hi, 2.0, i0_lo, v, MG1_SPEC, MG2_SPEC)[0] == pytest.approx(0.0, abs=1e-12)
+    assert constraint_values(k_lo, 2.0, i0_hi, v, MG1_SPEC, MG2_SPEC)[1] == pytest.approx(0.0, abs=1e-12)
+    assert constraint_values(k_hi, i1_hi, i0_lo, v, MG1_SPEC, MG2_SPEC)[2] == pytest.approx(0.0, abs=1e-12)
     for d in (PRIMARY_DESIGN, PAPER_OPTIMIZED_DESIGN):
         assert np.all(box.lower <= [d.k, d.i1, d.i0]) and np.all([d.k, d.i1, d.i0] <= box.upper)
     assert 0.5 < i1_lo < 1.8

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from formulations.transmission import is_feasible
-from formulations.vehicle import Vehicle
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from studies.common import StudyContext, StudyOptions
 from studies.pareto import dominated, run
 
@@ -21,7 +21,7 @@ def test_front_points_have_the_contract_keys_and_are_feasible(quick_result):
     assert isinstance(front, list) and len(front) >= 2
     assert all(set(p) >= FRONT_KEYS for p in front)
     x = np.array([[p["k"], p["i1"], p["i0"]] for p in front])
-    assert np.all(is_feasible(x[:, 0], x[:, 1], x[:, 2], Vehicle()))
+    assert np.all(is_feasible(x[:, 0], x[:, 1], x[:, 2], paper_vehicle(), MG1_SPEC, MG2_SPEC))
     assert all(np.isfinite(p["energy_kwh"]) and np.isfinite(p["accel_0_100_s"]) for p in front)
     # the energy objective is the sum of the two cycles' ΔSOC energies
     assert all(p["energy_kwh"] == pytest.approx(p["nedc_kwh"] + p["udds_kwh"], rel=1e-12) for p in front)

@@ -6,12 +6,12 @@ from scipy.integrate import quad
 
 from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.errors import InputError
-from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
 from formulations.transmission import adhesion_force_n, grade_from_force, mg1_max_grade_pct
 from formulations.units import kmh_to_ms
-from formulations.vehicle import Vehicle, road_load_force_n
+from formulations.vehicle import road_load_force_n
 from iotools.components import make_motor
+from iotools.config import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, paper_vehicle
 from solvers.performance import (
     acceleration_times_s,
     full_load_performance,
@@ -21,7 +21,7 @@ from solvers.performance import (
     top_speed_kmh,
 )
 
-V = Vehicle()
+V = paper_vehicle()
 MG1, MG2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
 
 
@@ -115,7 +115,7 @@ def test_grade_matches_mg1_stall_grade_when_mg1_is_below_its_corner_speed():
     # the third design: MG1 mode the strongest (i1 ≤ k·T_MG1/T_MG2) and below MG1's corner at 20 km/h
     pt = _dual(PRIMARY_DESIGN, PAPER_OPTIMIZED_DESIGN, [2.4, 1.6, 3.3])
     k, i0 = pt.k, pt.i0
-    stall = mg1_max_grade_pct(k, i0, V)
+    stall = mg1_max_grade_pct(k, i0, V, MG1_SPEC)
     mg1_force = MG1_SPEC.max_torque_nm * (1 + k) * i0 * V.transmission_efficiency / V.wheel_radius_m
     assert np.all(mg1_force < adhesion_force_n(V))  # adhesion not binding
     for speed_kmh, rows in ((5.0, [0, 1, 2]), (20.0, [2])):
@@ -134,7 +134,7 @@ def test_paper_designs_grade_at_20kmh_is_below_stall_grade_but_meets_target():
     # so the grade is held by MG2 mode / speed coupling at a lower force than (19) assumes
     pt = _dual(PRIMARY_DESIGN, PAPER_OPTIMIZED_DESIGN)
     grade, mode = gradeability_pct(V, pt, 20.0, return_mode=True)
-    stall = mg1_max_grade_pct(pt.k, pt.i0, V)
+    stall = mg1_max_grade_pct(pt.k, pt.i0, V, MG1_SPEC)
     assert np.all(grade < stall - 0.5)
     assert np.all(grade >= V.max_grade_pct)
     assert list(mode) == [1, 1]  # MG2 mode (speed coupling cannot exceed MG2's share of eq. 6 here)

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC, max_torque_nm
+from formulations.motor import max_torque_nm
 from formulations.planetary import (
     DualMotorPowertrain,
     SingleMotorPowertrain,
@@ -29,6 +29,7 @@ from formulations.planetary import (
     wheel_torque_nm,
 )
 from iotools.components import make_motor
+from iotools.config import MG1_SPEC, MG2_SPEC
 
 MG1, MG2 = make_motor(MG1_SPEC, "ideal"), make_motor(MG2_SPEC, "ideal")
 RPM = 2.0 * np.pi / 60.0

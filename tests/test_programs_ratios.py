@@ -13,13 +13,13 @@ import pytest
 
 from formulations.design import PRIMARY_DESIGN
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC, envelope_constraint_values, evaluate_polynomial
+from formulations.motor import envelope_constraint_values, evaluate_polynomial
 from formulations.transmission import constraint_values, is_feasible
-from formulations.vehicle import Vehicle
 from iotools.components import make_motor
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from solvers import ratios as solver_ratios
 
-V = Vehicle()
+V = paper_vehicle()
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +30,7 @@ def result():
 def test_nlp_design_is_feasible_and_beats_the_primary_design(result):
     assert result.best is not None
     best = result.best.design
-    assert is_feasible(best.k, best.i1, best.i0, V)  # (19)-(21) and 1.5 ≤ k ≤ 4
+    assert is_feasible(best.k, best.i1, best.i0, V, MG1_SPEC, MG2_SPEC)  # (19)-(21) and 1.5 ≤ k ≤ 4
     primary = result.comparisons["primary"]
     assert primary.design == PRIMARY_DESIGN
     # the same cycles, the same rule-based re-simulation: no worse than the paper's primary ratios
@@ -64,9 +64,10 @@ def test_nlp_objective_models_the_simulation_at_the_reference(result):
 def test_constraints_19_21_symbolic_equal_numeric():
     rng = np.random.default_rng(0)
     x = casadi.SX.sym("x", 3)
-    f = casadi.Function("g", [x], [constraint_values(x[0], x[1], x[2], V)])
+    f = casadi.Function("g", [x], [constraint_values(x[0], x[1], x[2], V, MG1_SPEC, MG2_SPEC)])
     for k, i1, i0 in np.column_stack([rng.uniform(1.5, 4, 20), rng.uniform(0.8, 5, 20), rng.uniform(2, 6, 20)]):
-        np.testing.assert_allclose(np.asarray(f([k, i1, i0])).ravel(), constraint_values(k, i1, i0, V), rtol=1e-12)
+        expected = constraint_values(k, i1, i0, V, MG1_SPEC, MG2_SPEC)
+        np.testing.assert_allclose(np.asarray(f([k, i1, i0])).ravel(), expected, rtol=1e-12)
 
 
 def test_envelope_constraints_match_the_torque_envelope():

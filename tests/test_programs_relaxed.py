@@ -13,16 +13,15 @@ import pytest
 
 from formulations.cycle import DriveCycle
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC
 from formulations.planetary import DualMotorPowertrain
 from formulations.programs.relaxed import shift_lp
-from formulations.vehicle import Vehicle
 from iotools.components import make_motor
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.relaxation import mode_costs, relaxation_bound, viterbi_min
 from studies.common import StudyContext
 
-V = Vehicle()
+V = paper_vehicle()
 MG1, MG2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
 DESIGNS = np.array([[2.4, 1.8, 4.1], [2.6, 1.9, 3.7], [1.6, 2.4, 4.6], [3.9, 1.2, 2.9], [3.0, 2.0, 3.4]])
 ROUND_OFF_KWH = 1e-12

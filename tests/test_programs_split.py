@@ -29,18 +29,17 @@ from formulations.cycle import DriveCycle
 from formulations.demand import wheel_demand
 from formulations.design import PAPER_OPTIMIZED_DESIGN
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MG2_SPEC
 from formulations.planetary import DualMotorPowertrain, carrier_torque_nm
 from formulations.programs import split as programs
 from formulations.strategy import RuleBasedStrategy
-from formulations.vehicle import Vehicle
 from iotools.components import make_motor
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers import split_programs
 from solvers.simulate import simulate_dual
 from solvers.split import build_split_problem, solve_split, solve_split_grid
 
-V = Vehicle()
+V = paper_vehicle()
 MG1, MG2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
 STEP_REL = 1e-3  # 0.1 % of electrical power per step
 ENERGY_REL = 5e-4  # 0.05 % of cycle energy

@@ -9,16 +9,15 @@ from formulations.battery import BatteryPack, CellData, simulate_pack
 from formulations.cycle import DriveCycle
 from formulations.demand import wheel_demand
 from formulations.errors import InputError
-from formulations.motor import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain, SingleMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
-from formulations.vehicle import Vehicle
-from iotools.components import default_pack, make_motor
+from iotools.components import make_motor
+from iotools.config import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, paper_pack, paper_vehicle
 from iotools.cycles import SHIPPED_CYCLES, load_cycle
 from solvers.simulate import simulate_dual, simulate_single
 
-VEHICLE = Vehicle()
+VEHICLE = paper_vehicle()
 DESIGNS = np.array([[2.4, 1.8, 4.1], [2.6, 1.9, 3.7], [1.6, 1.3, 4.5]])
 
 
@@ -38,7 +37,7 @@ def _books_gap(summary):
 @pytest.mark.parametrize(("model", "aux_w"), [("param-pm100", 0.0), ("map-pm49", 0.0), ("param-pm25", 1500.0)])
 def test_energy_books_close_on_every_shipped_cycle(name, model, aux_w):
     cycle = load_cycle(name)
-    vehicle = Vehicle(auxiliary_power_w=aux_w)
+    vehicle = paper_vehicle(auxiliary_power_w=aux_w)
     dual = simulate_dual(cycle, vehicle, _dual(model))
     single = simulate_single(cycle, vehicle, SingleMotorPowertrain(make_motor(BASELINE_SPEC, model)))
     for result in (dual, single):
@@ -65,7 +64,7 @@ def test_auxiliary_load_is_drawn_at_every_step_and_zero_changes_nothing():
     assert np.all(aux.battery_power_w[0, ~base.moving] >= 800.0 - 1e-9)  # standstill included
     assert aux.energies_kwh()[0] > base.energies_kwh()[0]
     # the vehicle's load is the default; an explicit value overrides it
-    via_vehicle = simulate_single(cycle, Vehicle(auxiliary_power_w=800.0), powertrain)
+    via_vehicle = simulate_single(cycle, paper_vehicle(auxiliary_power_w=800.0), powertrain)
     np.testing.assert_array_equal(via_vehicle.battery_power_w, aux.battery_power_w)
     # an array of loads gives one row each, equal to the scalar runs
     rows = simulate_single(cycle, VEHICLE, powertrain, auxiliary_power_w=np.array([0.0, 800.0]))
@@ -80,7 +79,7 @@ def test_auxiliary_load_is_drawn_at_every_step_and_zero_changes_nothing():
     with pytest.raises(InputError):
         simulate_dual(cycle, VEHICLE, _dual(), auxiliary_power_w=np.array([1.0, 2.0]))
     with pytest.raises(InputError):
-        Vehicle(auxiliary_power_w=float("nan"))
+        paper_vehicle(auxiliary_power_w=float("nan"))
 
 
 def test_real_road_stand_ins_close_the_books():
@@ -92,7 +91,7 @@ def test_real_road_stand_ins_close_the_books():
 def _ideal_pack() -> BatteryPack:
     soc = np.array([0.0, 1.0])
     cell = CellData("ideal", soc, np.array([3.7, 3.7]), np.zeros(2), np.zeros(2), 94.0, "lossless test cell")
-    return BatteryPack(cell)
+    return BatteryPack(cell, 98, 145.0, 360.0)
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_CYCLES))
@@ -187,7 +186,7 @@ def test_regen_off_sends_all_braking_to_friction():
 
 
 def test_pack_current_matches_power_equation():
-    pack = default_pack()
+    pack = paper_pack()
     power = np.array([[20e3, -15e3, 0.0, 60e3]])
     trace = simulate_pack(pack, power, np.ones(4), 0.9)
     terminal = (trace.ocv_v - trace.current_a * trace.resistance_ohm) * trace.current_a

@@ -10,12 +10,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
-from formulations.motor import BASELINE_SPEC, MG1_SPEC
 from formulations.programs import sizing as prog
 from formulations.transmission import max_mg1_ratio, mg1_min_torque_nm, mg1_ratio, min_mg1_ratio, ratio_bounds
-from formulations.vehicle import Vehicle, round_up, size_battery, size_power
+from formulations.vehicle import round_up, size_battery, size_power
+from iotools.config import BASELINE_SPEC, MG1_SPEC, paper_vehicle
 
-V = Vehicle()
+V = paper_vehicle()
 REL = 1e-6
 
 
@@ -80,7 +80,7 @@ def test_programs_are_printable_with_their_coefficients():
     max_grade_pct=st.floats(10.0, 40.0),
 )
 def test_programs_follow_the_closed_forms_for_other_vehicles(mass_kg, drag_coefficient, max_grade_pct):
-    v = Vehicle(mass_kg=mass_kg, drag_coefficient=drag_coefficient, max_grade_pct=max_grade_pct)
+    v = paper_vehicle(mass_kg=mass_kg, drag_coefficient=drag_coefficient, max_grade_pct=max_grade_pct)
     p = size_power(v)
     assert prog.solve_power(v).value == pytest.approx(max(p.p_max1_w, p.p_max2_w, p.p_max3_w) / 1e3, rel=REL)
     assert prog.solve_battery(v).value == pytest.approx(size_battery(v).capacity_required_ah, rel=REL)

@@ -17,9 +17,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
-from formulations.motor import MG1_SPEC, MG2_SPEC
 from formulations.programs.split_problem import build_split_problem
 from iotools.components import make_motor
+from iotools.config import MG1_SPEC, MG2_SPEC
 from solvers.split import golden_section, park_idle_sun, solve_split, solve_split_grid
 
 MODELS = {m: (make_motor(MG1_SPEC, m), make_motor(MG2_SPEC, m)) for m in ("param-pm100", "param-pm25", "map-pm25")}

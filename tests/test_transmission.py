@@ -6,24 +6,24 @@ import pytest
 from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, PlanetaryDesign
 from formulations.errors import InputError
 from formulations.transmission import constraint_values, coupled_max_speed_kmh, is_feasible, mg1_max_grade_pct
-from formulations.vehicle import Vehicle
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 
-V = Vehicle()
+V = paper_vehicle()
 
 
 @pytest.mark.parametrize("design, speed, grade", [(PRIMARY_DESIGN, 144, 35), (PAPER_OPTIMIZED_DESIGN, 136, 37)])
 def test_table5_speed_and_grade_to_printed_precision(design, speed, grade):
-    assert round(float(coupled_max_speed_kmh(design.k, design.i1, design.i0, V))) == speed
-    assert round(float(mg1_max_grade_pct(design.k, design.i0, V))) == grade
+    assert round(float(coupled_max_speed_kmh(design.k, design.i1, design.i0, V, MG1_SPEC, MG2_SPEC))) == speed
+    assert round(float(mg1_max_grade_pct(design.k, design.i0, V, MG1_SPEC))) == grade
 
 
 def test_paper_designs_are_feasible_and_vectorised():
     k = np.array([2.6, 2.4, 1.5])
     i1 = np.array([1.9, 1.8, 1.0])
     i0 = np.array([3.7, 4.1, 3.0])  # the last: i0·(1+k) = 7.5 is below the grade bound (19)
-    g = constraint_values(k, i1, i0, V)
+    g = constraint_values(k, i1, i0, V, MG1_SPEC, MG2_SPEC)
     assert g.shape == (3, 3)
-    assert is_feasible(k, i1, i0, V).tolist() == [True, True, False]
+    assert is_feasible(k, i1, i0, V, MG1_SPEC, MG2_SPEC).tolist() == [True, True, False]
     assert g[2, 0] > 0
 
 

@@ -4,10 +4,11 @@ import pytest
 
 from formulations.errors import InputError
 from formulations.vehicle import Vehicle, size_battery, size_power
+from iotools.config import paper_vehicle
 
 
 def test_power_sizing_matches_paper():
-    s = size_power(Vehicle())
+    s = size_power(paper_vehicle())
     # the paper rounds the maximum to 80 kW; the three parts (≈ 29.2, 77.5, 28.3 kW) are our acceptance
     # values at the paper's printed precision (its text gives only the rounded result)
     assert s.p_max1_w / 1e3 == pytest.approx(29.2, abs=0.05)
@@ -17,7 +18,7 @@ def test_power_sizing_matches_paper():
 
 
 def test_battery_sizing_matches_paper():
-    b = size_battery(Vehicle())
+    b = size_battery(paper_vehicle())
     assert b.capacity_required_ah == pytest.approx(141.2, abs=0.05)  # paper: 141 Ah
     assert b.capacity_ah == 145.0
 

@@ -22,7 +22,7 @@ import cvxpy as cp
 from cvxpy.constraints import Inequality
 
 from formulations.errors import InputError
-from formulations.motor import MG1_SPEC, MotorSpec
+from formulations.motor import MotorSpec
 from formulations.transmission import (
     _traction_per_torque,
     adhesion_force_n,
@@ -349,7 +349,7 @@ def ratio_problem(vehicle: Vehicle, max_torque_nm: float, max_speed_rpm: float, 
     return cp.Problem(_objective(ratio, sense), constraints)
 
 
-def mg1_ratio_problem(vehicle: Vehicle, sense: str, mg1: MotorSpec = MG1_SPEC) -> cp.Problem:
+def mg1_ratio_problem(vehicle: Vehicle, sense: str, mg1: MotorSpec) -> cp.Problem:
     """Eqs. (19)–(20) as an LP: ``min`` or ``max`` of the MG1-mode ratio ``i0·(1+k)``.
 
     Subject to MG1's peak torque climbing the grade (eq. (19)) and its tractive force staying below
@@ -422,7 +422,7 @@ def solve_ratio_interval(vehicle: Vehicle, max_torque_nm: float, max_speed_rpm: 
     return bounds[0], bounds[1]
 
 
-def solve_mg1_ratio_interval(vehicle: Vehicle, mg1: MotorSpec = MG1_SPEC) -> tuple[float, float]:
+def solve_mg1_ratio_interval(vehicle: Vehicle, mg1: MotorSpec) -> tuple[float, float]:
     """The eqs. (19)–(20) interval of ``i0·(1+k)`` from the two LPs of :func:`mg1_ratio_problem`.
 
     Parameters
