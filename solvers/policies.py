@@ -483,8 +483,10 @@ class PolicyRun:
 
     @property
     def dc_energy_j(self) -> np.ndarray:
-        """Battery terminal energy of the simulation plus the transition energy, J, (n,)."""
-        return (self.result.battery_power_w * self.result.dt_s).sum(axis=1) + self.transition_energy_j
+        """The motors' DC-bus energy of the simulation plus the transition energy, J, (n,) (the DP's figure; the
+        auxiliary load, the same for every policy, is not in it)."""
+        r = self.result
+        return ((r.electrical_mg1_w + r.electrical_mg2_w) * r.dt_s).sum(axis=1) + self.transition_energy_j
 
     @property
     def dc_energy_kwh(self) -> np.ndarray:
@@ -518,7 +520,7 @@ class PolicyRun:
         Returns
         -------
         dict
-            :meth:`SimulationResult.summary` plus ``strategy``, ``dc_energy_kwh`` (terminal + transitions, kWh),
+            :meth:`SimulationResult.summary` plus ``strategy``, ``dc_energy_kwh`` (motors + transitions, kWh),
             ``transition_kwh``, ``shifts``, ``shifts_per_km`` and, for ``rule-tuned``, ``tuned``.
         """
         out = self.result.summary(design)

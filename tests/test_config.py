@@ -4,7 +4,6 @@ import pytest
 
 from formulations.design import PAPER_OPTIMIZED_DESIGN
 from formulations.errors import InputError
-from formulations.strategy import RuleBasedStrategy
 from iotools.config import (
     BASELINE_SPEC,
     MG1_SPEC,
@@ -21,11 +20,25 @@ from iotools.config import (
 
 
 def test_defaults_are_the_papers_setup():
+    """The shipped TOML files (the one source of the paper's parameters) hold Tables 1 and 6 as published."""
     cfg = load_config()
-    assert build_vehicle(cfg) == paper_vehicle()
-    for which, spec in (("mg1", MG1_SPEC), ("mg2", MG2_SPEC), ("baseline", BASELINE_SPEC)):
-        assert build_motor_spec(cfg, which) == spec
-    assert build_strategy(cfg) == RuleBasedStrategy()
+    v = build_vehicle(cfg)
+    table1 = {"mass_kg": 1750.0, "frontal_area_m2": 2.35, "drag_coefficient": 0.3, "rolling_coefficient": 0.012,
+              "wheel_radius_m": 0.31, "transmission_efficiency": 0.95, "rotating_mass_factor": 1.04,
+              "max_speed_kmh": 130.0, "max_grade_pct": 28.0, "grade_speed_kmh": 20.0}
+    assert {k: getattr(v, k) for k in table1} == table1
+    assert v.accel_targets == ((50.0, 4.5), (100.0, 12.0))
+    # Table 6 (MG1, MG2) and Table 1 (baseline): rated/peak kW, rated/max N·m, rated/max rpm
+    published = {"mg1": (15e3, 30e3, 70.0, 145.0, 2000.0, 6200.0), "mg2": (30e3, 60e3, 95.0, 190.0, 3000.0, 7500.0),
+                 "baseline": (40e3, 80e3, 116.0, 230.0, 3300.0, 10000.0)}
+    for which, values in published.items():
+        spec = build_motor_spec(cfg, which)
+        got = (spec.rated_power_w, spec.peak_power_w, spec.rated_torque_nm, spec.max_torque_nm, spec.rated_speed_rpm,
+               spec.max_speed_rpm)
+        assert got == values, which
+    assert tuple(build_motor_spec(cfg, w) for w in ("mg1", "mg2", "baseline")) == (MG1_SPEC, MG2_SPEC, BASELINE_SPEC)
+    assert paper_vehicle() == v
+    assert build_strategy(cfg).mg1_max_speed_kmh == 30.0 and build_strategy(cfg).mg2_max_speed_kmh == 75.0  # Fig. 4
     assert build_design(cfg) == PAPER_OPTIMIZED_DESIGN
     pack = build_battery(cfg)
     assert (pack.n_series, pack.capacity_ah, pack.nominal_voltage_v) == (98, 145.0, 360.0)
