@@ -11,13 +11,9 @@ docs; ``docs/api/`` is generated and not under version control.
 
 from __future__ import annotations
 
-import logging
 import os
-import re
 import sys
 from pathlib import Path
-
-from sphinx.util import logging as sphinx_logging
 
 DOCS = Path(__file__).resolve().parent
 # The checkout whose packages are documented (the test suite builds a copy of docs/ elsewhere).
@@ -130,36 +126,3 @@ def _write_api_index() -> None:
 
 
 _write_api_index()
-
-
-# --- Known docstring markup problems (temporary) ------------------------------------------------
-# The package docstrings predate numpydoc and use plain-text notation that reST misreads: |x| for
-# a magnitude (an undefined substitution) and a lone * or ` (an unterminated inline markup).
-# The numpydoc rewrite of the docstrings (issue 11) fixes them at the source; until then, only
-# these docutils messages, and only when they come from a Python docstring (never from the
-# hand-written pages), are dropped, so that `sphinx -W` guards everything else. Set
-# DUALMOTOR_DOCS_STRICT=1 to see them; delete this block once the strict build is clean.
-_DOCSTRING_MARKUP_MESSAGES = re.compile(
-    r"Undefined substitution referenced: |Inline [a-z ]+ start-string without end-string\."
-)
-
-
-class _KnownDocstringMarkupFilter(logging.Filter):
-    """Drop the docutils messages above when they are located in a docstring."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        if getattr(record, "type", None) != "docutils":
-            return True
-        location = str(getattr(record, "location", "") or "")
-        in_docstring = "docstring of " in location or "<autosummary>" in location
-        return not (in_docstring and _DOCSTRING_MARKUP_MESSAGES.match(str(record.msg)))
-
-
-def setup(app):
-    """Install the docstring-markup filter in front of Sphinx's warning counter."""
-    if os.environ.get("DUALMOTOR_DOCS_STRICT", "") not in ("", "0"):
-        return {"parallel_read_safe": True}
-    for handler in logging.getLogger("sphinx").handlers:
-        if isinstance(handler, sphinx_logging.WarningStreamHandler):
-            handler.filters.insert(0, _KnownDocstringMarkupFilter())
-    return {"parallel_read_safe": True}

@@ -6,16 +6,16 @@ A motor is a loss model: ``P_elec = T·ω + P_loss(ω, T)`` with ``P_loss ≥ 0`
 (DESIGN §2). The paper's efficiency maps (Fig. 3, eq. (23)) are pictures, so two families stand in:
 
 * :class:`ParametricMotor` (``param-<donor>``, default ``param-pm100``): the parametric loss
-  ``P_loss = C + k_c·T² + k_i·|ω| + k_e·ω² + k_w·|ω|³ + k_1·|T| + k_cw·T²·|ω|`` with coefficients
+  ``P_loss = C + k_c·T² + k_i·abs(ω) + k_e·ω² + k_w·abs(ω)³ + k_1·abs(T) + k_cw·T²·abs(ω)`` with coefficients
   normalised from a real donor map (model M3 fitted to all envelope points, see
   :func:`fit_normalised_coefficients`) and rescaled to each motor's peak power, peak torque and corner
-  speed (:func:`scaled_coefficients`). At a fixed torque it is a cubic in |ω| with non-negative
+  speed (:func:`scaled_coefficients`). At a fixed torque it is a cubic in abs(ω) with non-negative
   coefficients (convex in ω), which makes eq. (26) a convex program. The default donor is the UQM
   PowerPhase 100: its peak efficiency sits near its corner speed, which matches the paper's premise
   that efficiency is highest around the rated point (rated-point efficiency 0.91 for MG1, MG2 and the
   baseline).
 * :class:`MapMotor` (``map-<donor>``, or a user's own map file): a loss table on a rectilinear
-  (speed, |torque|) grid (:class:`LossGrid`), interpolated bilinearly in loss, either as given
+  (speed, abs(torque)) grid (:class:`LossGrid`), interpolated bilinearly in loss, either as given
   (``scaling="none"``) or scaled by ADVISOR's rule (``scaling="linear"``: speed axis × the
   corner-speed ratio, torque axis × the peak-torque ratio, loss × both, i.e. η'(ω, T) = η(ω/s_ω, T/s_T)).
   A grid says what it does outside its data (``LossGrid.outside``): ``"error"`` (own maps: NaN cells,
@@ -24,16 +24,16 @@ A motor is a loss model: ``P_elec = T·ω + P_loss(ω, T)`` with ``P_loss ≥ 0`
   donors: edge values held, as ADVISOR does).
 
 :attr:`MotorModel.convex` is the one definition of "convex in speed": the loss at fixed torque is a
-polynomial in |ω| with non-negative coefficients (``MotorModel.coefficients``), which the CasADi/CVXPY
+polynomial in abs(ω) with non-negative coefficients (``MotorModel.coefficients``), which the CasADi/CVXPY
 programs, the golden-section split refinement and the relaxation certificate rely on. The polynomial
-in |ω| is written once (:func:`speed_polynomial` and :func:`evaluate_polynomial`) and used as is by
-numpy, CasADi and CVXPY; callers pass ``|ω|`` in their own algebra.
+in abs(ω) is written once (:func:`speed_polynomial` and :func:`evaluate_polynomial`) and used as is by
+numpy, CasADi and CVXPY; callers pass ``abs(ω)`` in their own algebra.
 
 ``loss_scale`` (≥ 0) multiplies a model's loss: a parametric model scales its coefficients (so it stays
 convex), a map model its table; the ideal motor has none to scale.
 
 A motor whose torque command is exactly zero is switched off (inverter off): it draws no power
-and its drag is neglected. The envelope of both quadrants is ``min(T_peak, P_peak/|ω|)`` up to
+and its drag is neglected. The envelope of both quadrants is ``min(T_peak, P_peak/abs(ω))`` up to
 the maximum speed (the same for regeneration, as the paper gives no regeneration curve), unless a
 :class:`TorqueEnvelope` (an envelope file) overrides the torque limits; the spec's peak power still caps.
 """
@@ -124,7 +124,7 @@ def torque_at_power_nm(power_w, speed_rpm):
 
 
 def max_torque_nm(spec: MotorSpec, omega_rad_s):
-    """Torque envelope magnitude of a spec: ``min(T_max, P_peak/|ω|)``, 0 beyond the maximum speed.
+    """Torque envelope magnitude of a spec: ``min(T_max, P_peak/abs(ω))``, 0 beyond the maximum speed.
 
     Parameters
     ----------
@@ -136,7 +136,7 @@ def max_torque_nm(spec: MotorSpec, omega_rad_s):
     Returns
     -------
     ndarray
-        The largest |T| at each speed, N·m (both quadrants).
+        The largest abs(T) at each speed, N·m (both quadrants).
     """
     w = np.abs(np.asarray(omega_rad_s, dtype=float))
     with np.errstate(divide="ignore"):
@@ -147,7 +147,7 @@ def max_torque_nm(spec: MotorSpec, omega_rad_s):
 def envelope_constraint_values(spec: MotorSpec, omega_rad_s, torque_nm):
     """The limits behind :func:`max_torque_nm` as smooth ``g ≤ 0`` values (dimensionless), for
     optimisation programs: speed ``(ω/ω_max)² − 1``, torque ``(T/T_max)² − 1`` and power
-    ``(T·ω/P_peak)² − 1``. ``|T| ≤ max_torque_nm(ω)`` and ``|ω| ≤ ω_max`` hold exactly when all three
+    ``(T·ω/P_peak)² − 1``. ``abs(T) ≤ max_torque_nm(ω)`` and ``abs(ω) ≤ ω_max`` hold exactly when all three
     are ≤ 0. Products only, so numpy arrays and CasADi expressions both work.
 
     Parameters
@@ -174,7 +174,7 @@ class TorqueEnvelope:
     """A measured torque envelope (an envelope file) that overrides the spec's torque limits.
 
     ``speed_rad_s`` increasing from 0, ``max_torque_nm`` ≥ 0 (magnitude, both quadrants). The motor's
-    limit is ``min(interp(ω), P_peak/|ω|)`` (the spec's peak power still caps), 0 beyond the last
+    limit is ``min(interp(ω), P_peak/abs(ω))`` (the spec's peak power still caps), 0 beyond the last
     speed of the table or the spec's maximum speed, whichever is lower: never extrapolated.
     """
 
@@ -195,7 +195,7 @@ class TorqueEnvelope:
         Returns
         -------
         ndarray
-            The largest |T| at each speed, N·m.
+            The largest abs(T) at each speed, N·m.
         """
         w = np.abs(np.asarray(omega_rad_s, dtype=float))
         with np.errstate(divide="ignore"):
@@ -269,12 +269,12 @@ M1_TERMS = ("C", "kc", "ki", "kw")
 
 
 def speed_polynomial(c: LossCoefficients, torque_nm, torque_abs=None):
-    """Coefficients (a0, a1, a2, a3) of the loss as a cubic in |ω| at fixed torque, W.
+    """Coefficients (a0, a1, a2, a3) of the loss as a cubic in abs(ω) at fixed torque, W.
 
-    ``P_loss = a0 + a1·|ω| + a2·ω² + a3·|ω|³`` with a0 = C + k_c·T² + k_1·|T|, a1 = k_i + k_cw·T².
-    ``torque_nm`` may be a number or an array; the result broadcasts. ``torque_abs`` = |T| in the
+    ``P_loss = a0 + a1·abs(ω) + a2·ω² + a3·abs(ω)³`` with a0 = C + k_c·T² + k_1·abs(T), a1 = k_i + k_cw·T².
+    ``torque_nm`` may be a number or an array; the result broadcasts. ``torque_abs`` = abs(T) in the
     caller's own algebra (e.g. a CasADi expression whose sign is known): when given, ``torque_nm``
-    is used as is (numpy or CasADi), as :func:`evaluate_polynomial` leaves |ω| to the caller.
+    is used as is (numpy or CasADi), as :func:`evaluate_polynomial` leaves abs(ω) to the caller.
 
     Parameters
     ----------
@@ -283,7 +283,7 @@ def speed_polynomial(c: LossCoefficients, torque_nm, torque_abs=None):
     torque_nm : float, ndarray or CasADi expression
         Torque, N·m.
     torque_abs : optional
-        |T| in the caller's algebra.
+        abs(T) in the caller's algebra.
 
     Returns
     -------
@@ -302,15 +302,15 @@ def speed_polynomial(c: LossCoefficients, torque_nm, torque_abs=None):
 
 
 def evaluate_polynomial(speed_abs, a0, a1, a2, a3):
-    """``a0 + a1·s + a2·s² + a3·s³`` for ``s = |ω| ≥ 0``; works on numpy, CasADi and CVXPY
-    expressions alike (the caller takes |ω| with its own algebra). numpy arrays are evaluated in
+    """``a0 + a1·s + a2·s² + a3·s³`` for ``s = abs(ω) ≥ 0``; works on numpy, CasADi and CVXPY
+    expressions alike (the caller takes abs(ω) with its own algebra). numpy arrays are evaluated in
     Horner form (same polynomial, fewer operations); symbolic ones in monomial form, which CVXPY
     needs to recognise convexity.
 
     Parameters
     ----------
     speed_abs : ndarray or expression
-        |ω|, rad/s (or a scaled speed with correspondingly scaled coefficients).
+        abs(ω), rad/s (or a scaled speed with correspondingly scaled coefficients).
     a0, a1, a2, a3 : float, ndarray or expression
         The polynomial's coefficients (:func:`speed_polynomial`).
 
@@ -380,7 +380,7 @@ def loss_basis(speed_abs, torque_nm, peak_power_w: float, peak_torque_nm: float,
     Parameters
     ----------
     speed_abs, torque_nm : array_like
-        Points: |ω| in rad/s, T in N·m.
+        Points: abs(ω) in rad/s, T in N·m.
     peak_power_w, peak_torque_nm : float
         The normalising peak power (W) and torque (N·m).
     terms : sequence of str
@@ -481,7 +481,7 @@ class MotorModel:
 
     @property
     def convex(self) -> bool:
-        """True when the loss at fixed torque is a polynomial in |ω| with non-negative coefficients
+        """True when the loss at fixed torque is a polynomial in abs(ω) with non-negative coefficients
         (:attr:`coefficients`, :meth:`speed_polynomial`): convex in speed. The one test used by the
         CasADi/CVXPY split and ratio programs, the grid split's refinement and the relaxation's
         certificate."""
@@ -503,14 +503,14 @@ class MotorModel:
         return tuple(notes)
 
     def speed_polynomial(self, torque_nm, torque_abs=None):
-        """The loss as a cubic in |ω| at fixed torque (:func:`speed_polynomial`); convex models only.
+        """The loss as a cubic in abs(ω) at fixed torque (:func:`speed_polynomial`); convex models only.
 
         Parameters
         ----------
         torque_nm : float, ndarray or CasADi expression
             Torque, N·m.
         torque_abs : optional
-            |T| in the caller's algebra.
+            abs(T) in the caller's algebra.
 
         Returns
         -------
@@ -532,7 +532,7 @@ class MotorModel:
         Returns
         -------
         ndarray
-            The largest |T|, N·m: the spec's ``min(T_max, P_peak/|ω|)`` or the envelope file's.
+            The largest abs(T), N·m: the spec's ``min(T_max, P_peak/abs(ω))`` or the envelope file's.
         """
         if self.envelope is None:
             return max_torque_nm(self.spec, omega_rad_s)
@@ -643,18 +643,18 @@ class IdealMotor(MotorModel):
 # --------------------------------------------------------------------------- map model
 @dataclass(frozen=True)
 class LossGrid:
-    """A motor's loss on a rectilinear (speed, |torque|) grid, W, per quadrant.
+    """A motor's loss on a rectilinear (speed, abs(torque)) grid, W, per quadrant.
 
-    ``loss_motoring_w`` is (n_speed, n_torque) over ``speed_rad_s`` × ``torque_nm`` (|T| ≥ 0, increasing);
+    ``loss_motoring_w`` is (n_speed, n_torque) over ``speed_rad_s`` × ``torque_nm`` (abs(T) ≥ 0, increasing);
     the regeneration quadrant has its own table (``loss_regen_w`` over ``speed_rad_s_regen`` (None: the
-    motoring speeds) × ``torque_nm_regen``, |T|), or None: regeneration then mirrors the motoring loss.
+    motoring speeds) × ``torque_nm_regen``, abs(T)), or None: regeneration then mirrors the motoring loss.
     ``peak_torque_nm`` and ``corner_speed_rad_s`` are the map's own (linear scaling divides by them).
 
     ``outside`` is what the model does where the table has no data: ``"hold"`` (every cell finite; edge
     values are held beyond the grid) or ``"error"`` (cells outside the data's hull are NaN; an operating
     point there inside the motor's envelope is an :class:`InputError`; ``filled_*`` hold finite
     stand-ins used only at points outside the motor's envelope, which callers evaluate and discard).
-    ``hull_motoring``/``hull_regen``: the data points (n, 3: ω, |T|, loss) behind an ``"error"`` grid; where
+    ``hull_motoring``/``hull_regen``: the data points (n, 3: ω, abs(T), loss) behind an ``"error"`` grid; where
     the grid's cell has a NaN corner (the cells the data's boundary cuts), the model interpolates linearly on
     their Delaunay triangulation instead, so the whole convex hull of the data is used and nothing beyond it.
     ``quadrant_by_power``: the quadrant is the sign of T·ω (own maps; reverse rotation is the mirror
@@ -833,7 +833,7 @@ class MapMotor(MotorModel):
         g = self.grid
         s_w, s_t = self._speed_scale, self._torque_scale
         rpm = rad_s_to_rpm(np.array([g.speed_rad_s[0], g.speed_rad_s[-1]]) * s_w)
-        text = f"data at {rpm[0]:.0f}–{rpm[1]:.0f} rpm, |T| {g.torque_nm[0] * s_t:g}–{g.torque_nm[-1] * s_t:g} N·m"
+        text = f"data at {rpm[0]:.0f}–{rpm[1]:.0f} rpm, abs(T) {g.torque_nm[0] * s_t:g}–{g.torque_nm[-1] * s_t:g} N·m"
         if g.loss_regen_w is None:
             text += ", regeneration mirrored"
         return text + (", after linear scaling" if self.map_scaling == "linear" else "")

@@ -206,7 +206,7 @@ def donor_loss_grid(donor: str) -> LossGrid:
     Returns
     -------
     LossGrid
-        Loss in W on the donor's own (speed, |torque|) axes, finite everywhere (edge values held).
+        Loss in W on the donor's own (speed, abs(torque)) axes, finite everywhere (edge values held).
     """
     _donor_check(donor)
     if donor in _DONOR_FILES:

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import dask
 import pandas as pd
 from distributed import Client, LocalCluster, as_completed
 from tqdm.auto import tqdm
@@ -50,6 +51,10 @@ DASK = "dask.distributed"
 MODES = ("serial", "local", "scheduler")
 DEFAULT_RETRIES = 2
 MANIFEST = "manifest.json"
+# Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in its workers, which also freezes glibc's mmap threshold: every
+# array above 128 kB is then mmapped and page-faulted afresh, and a chunk of the simulator costs ~2.5x the CPU
+# time it costs in-process. The LocalCluster is started without it; external workers are reported (describe()).
+MALLOC_TRIM = "MALLOC_TRIM_THRESHOLD_"
 
 
 def default_workers() -> int:
@@ -131,8 +136,10 @@ class Engine:
     def _start(self) -> None:
         if self.spec.mode == "local":
             n = self.spec.n_workers or default_workers()
-            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                         memory_limit=self.spec.memory_limit, silence_logs=logging.ERROR)
+            with dask.config.set({f"distributed.nanny.pre-spawn-environ.{MALLOC_TRIM}": None}):
+                self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                             dashboard_address=None, memory_limit=self.spec.memory_limit,
+                                             silence_logs=logging.ERROR)
             self.client = Client(self._cluster)
             self.client.wait_for_workers(n)
         elif self.spec.mode == "scheduler":
@@ -173,18 +180,21 @@ class Engine:
         dict
             ``engine`` (``"serial"`` or ``"dask.distributed"``), ``n_workers``, ``scheduler`` (the address of an
             external scheduler, else None), ``cluster`` (``"serial"``, ``"LocalCluster"`` or ``"external"``),
-            ``worker_memory_limit_mb`` (per worker, None when unlimited or serial) and ``engine_start_s`` (time
-            to start or reach the cluster, s).
+            ``worker_memory_limit_mb`` (per worker, None when unlimited or serial), ``engine_start_s`` (time
+            to start or reach the cluster, s) and ``worker_malloc_trim_threshold`` (the workers'
+            ``MALLOC_TRIM_THRESHOLD_`` where set, which slows the simulator down; see README).
         """
-        limit = None
+        limit, trim = None, None
         if self.client is not None:
             limits = [w.get("memory_limit") for w in self.client.scheduler_info(n_workers=-1)["workers"].values()]
             limits = [m for m in limits if m]
             limit = round(min(limits) / 2**20, 1) if limits else None
+            trim = sorted({v for v in self.client.run(_getenv, MALLOC_TRIM).values() if v is not None}) or None
         cluster = {"serial": "serial", "local": "LocalCluster", "scheduler": "external"}[self.spec.mode]
         return {"engine": self.name, "n_workers": self.n_workers, "cluster": cluster,
                 "scheduler": self.spec.address if self.spec.mode == "scheduler" else None,
-                "worker_memory_limit_mb": limit, "engine_start_s": self.startup_s}
+                "worker_memory_limit_mb": limit, "engine_start_s": self.startup_s,
+                "worker_malloc_trim_threshold": trim}
 
 
 class ChunkStore:
@@ -520,6 +530,11 @@ def run_chunks(
     if report.failed:
         raise ChunkFailure(desc, report, store.directory)
     return list(frames), report
+
+
+def _getenv(name: str) -> str | None:
+    """An environment variable of a worker process."""
+    return os.environ.get(name)
 
 
 def _import(module: str) -> None:

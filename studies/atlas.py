@@ -464,6 +464,7 @@ def run_atlas(cfg: Config, out: Path, engine: Engine, points=DEFAULT_POINTS, mea
         "n_workers": engine_info["n_workers"],
         "cluster": engine_info["cluster"],
         "engine_start_s": engine_info["engine_start_s"],
+        "worker_malloc_trim_threshold": engine_info["worker_malloc_trim_threshold"],
         "scheduler": engine_info["scheduler"],
         "wall_s": None,
         "points": list(points),

@@ -347,6 +347,7 @@ def run_fleet(folder: Path, cfg: Config, out: Path, engine: Engine, designs: tup
         "n_workers": engine_info["n_workers"],
         "cluster": engine_info["cluster"],
         "engine_start_s": engine_info["engine_start_s"],
+        "worker_malloc_trim_threshold": engine_info["worker_malloc_trim_threshold"],
         "scheduler": engine_info["scheduler"],
         "chunks": rep.as_dict() | {"trips_per_chunk": chunk},
         "memory": {"peak_worker_rss_mb": rep.peak_rss_mb,

@@ -90,7 +90,7 @@ def run_studies(ctx: StudyContext, names: list[str], log=print) -> dict[str, Stu
 
 
 def write_outputs(out_dir: Path, results: dict[str, StudyResult], run_info: dict | None = None) -> list[Path]:
-    """Write results.json (the studies' keys, their ``also`` keys and ``run``) and tables/*.csv;
+    """Write results.json (the studies' keys, their ``also`` keys and ``run``) and ``tables/*.csv``;
     returns the files written."""
     tables_dir = out_dir / "tables"
     tables_dir.mkdir(parents=True, exist_ok=True)
