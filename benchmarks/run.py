@@ -18,9 +18,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a check
 
 from formulations.demand import wheel_demand  # noqa: E402
 from formulations.planetary import DualMotorPowertrain  # noqa: E402
+from formulations.policies import RuleBank  # noqa: E402
+from formulations.strategy import RuleBasedStrategy  # noqa: E402
 from iotools.components import make_motor  # noqa: E402
 from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle  # noqa: E402
 from iotools.cycles import load_cycle  # noqa: E402
+from solvers.dp import TransitionCosts, trajectory_transitions  # noqa: E402
+from solvers.objective import objective_cycles  # noqa: E402
+from solvers.policies import instant_states, mode_table, path_costs, tune_rule  # noqa: E402
 from solvers.simulate import simulate_dual  # noqa: E402
 
 
@@ -200,6 +205,50 @@ def bench_fastsim(design_ms: float, repeat: int) -> dict[str, float | None]:
     return {"fastsim_udds_ms": ms, "fastsim_ratio": ms / design_ms}
 
 
+def bench_policies(quick: bool) -> dict[str, float | None]:
+    """Cost of the implementable policies (formulations/policies.py) per design × cycle on UDDS, as the PSO pays it.
+
+    ``policy_udds_ms``: the threshold-free ``instant`` policy (mode table of the three states at every interval,
+    the decision, the DP's transition accounting), 50 designs per call, wall ms per design;
+    ``policy_udds_ms_single_call``: one design per call; ``policy_rule_tuned_udds_ms``: the rule with its own
+    thresholds per design (a :class:`~formulations.policies.RuleBank` simulation plus the transition accounting,
+    the co-design PSO's evaluation), 50 designs per call; ``tune_rule_s``: tuning the rule for one design on the
+    PSO's three cycles (mode tables + ~10³ threshold sets + pattern search)."""
+    vehicle = paper_vehicle()
+    mg1, mg2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
+    c = load_cycle("UDDS")
+    demand = wheel_demand(c, vehicle)
+    strategy = RuleBasedStrategy()
+    repeat = 3 if quick else 7
+    out: dict[str, float | None] = {}
+    for n, key in ((50, "policy_udds_ms"), (1, "policy_udds_ms_single_call")):
+        d = random_designs(n)
+        pt = DualMotorPowertrain(mg1, mg2, d[:, 0], d[:, 1], d[:, 2])
+        costs = TransitionCosts.for_powertrain(pt)
+
+        def instant(pt=pt, costs=costs):
+            table = mode_table(c, vehicle, pt, strategy, demand)
+            return path_costs(table, instant_states(table, costs), costs)
+
+        out[key] = 1e3 * best_of(instant, repeat) / n
+    d = random_designs(50)
+    pt = DualMotorPowertrain(mg1, mg2, d[:, 0], d[:, 1], d[:, 2])
+    costs = TransitionCosts.for_powertrain(pt)
+    rng = np.random.default_rng(1)
+    thr1 = rng.uniform(10.0, 40.0, 50)
+    bank = RuleBank(strategy, thr1, thr1 + rng.uniform(5.0, 60.0, 50), rng.uniform(0.0, 4.0, 50))
+
+    def rule_tuned():
+        res = simulate_dual(c, vehicle, pt, bank, battery=False, demand=demand)
+        return trajectory_transitions(costs, res.mode, res.omega_mg1_rad_s, res.omega_mg2_rad_s)
+
+    out["policy_rule_tuned_udds_ms"] = 1e3 * best_of(rule_tuned, repeat) / 50
+    one = DualMotorPowertrain(mg1, mg2, 2.4, 1.8, 4.1)
+    cycles = objective_cycles(["Zibo_urban", "Zibo_suburban", "UDDS"])
+    out["tune_rule_s"] = best_of(lambda: tune_rule(cycles, vehicle, one, strategy), 1 if quick else 3)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions and smaller runs")
@@ -216,7 +265,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     if args.fastsim:
         out.update(bench_fastsim(out["design_cycle_ms"], repeat))
-    for part in (bench_split, bench_pso, bench_dp, bench_grid, bench_atlas):
+    for part in (bench_split, bench_pso, bench_dp, bench_grid, bench_atlas, bench_policies):
         out.update(part(args.quick))
     print(json.dumps({k: (round(v, 6) if isinstance(v, float) else v) for k, v in out.items()}))
     return 0

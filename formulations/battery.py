@@ -8,6 +8,8 @@ discharge) and current obey ``P = (U_oc − I·R)·I``; the loss is ``I²·R``.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +31,14 @@ class CellData:
     description: str
 
 
+# Physical ranges of a pack (the config schema uses the same bounds): at most 1000 cells in series and 1500 V (the
+# low-voltage limit of DC equipment; vehicle packs run at 300-900 V), at most 10 000 A·h (a 10 MWh pack at 1000 V,
+# beyond any road vehicle's; bus packs are ~1000 A·h).
+MAX_N_SERIES = 1000
+MAX_PACK_VOLTAGE_V = 1500.0
+MAX_CAPACITY_AH = 10000.0
+
+
 @dataclass(frozen=True)
 class BatteryPack:
     """Series string of ``n_series`` cells scaled to ``capacity_ah`` (Table 6: 98 s, 145 Ah, 360 V).
@@ -42,10 +52,21 @@ class BatteryPack:
     nominal_voltage_v: float
 
     def __post_init__(self) -> None:
-        if self.n_series < 1 or self.capacity_ah <= 0 or self.nominal_voltage_v <= 0:
+        n = self.n_series
+        if not (isinstance(n, numbers.Integral) and not isinstance(n, (bool, np.bool_)) and 1 <= n <= MAX_N_SERIES):
+            raise InputError(f"battery: n_series must be an integer in [1, {MAX_N_SERIES}] (cells in series), "
+                             f"got {n!r}", keys=("n_series",))
+        for name, hi, unit in (("capacity_ah", MAX_CAPACITY_AH, "A·h"), ("nominal_voltage_v", MAX_PACK_VOLTAGE_V, "V")):
+            value = getattr(self, name)
+            if not (isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+                    and math.isfinite(value) and 0 < value <= hi):
+                raise InputError(f"battery: {name} must be a number in (0, {hi:g}] {unit}, got {value!r}", keys=(name,))
+        lo_v, hi_v = n * float(np.min(self.cell.ocv_v)), n * float(np.max(self.cell.ocv_v))
+        if not lo_v <= self.nominal_voltage_v <= hi_v:
             raise InputError(
-                "battery: n_series (≥ 1), capacity_ah and nominal_voltage_v (> 0) must be positive, got "
-                f"{self.n_series!r}, {self.capacity_ah!r}, {self.nominal_voltage_v!r}"
+                f"battery: nominal_voltage_v {self.nominal_voltage_v:g} V contradicts n_series × the {self.cell.name} "
+                f"cell's open-circuit voltage = {n} × {lo_v / n:.3f}-{hi_v / n:.3f} V = {lo_v:.0f}-{hi_v:.0f} V",
+                keys=("nominal_voltage_v", "n_series"),
             )
 
     @property

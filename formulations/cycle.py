@@ -248,3 +248,47 @@ def validate_trace(path, time_s: np.ndarray, speed_kmh: np.ndarray, grade_pct: n
         )
 
 
+# Trace following as the test procedures judge it (solvers.trace): rule -> (speed tolerance km/h, window ± s).
+# wltp: UN GTR 15, 2 km/h over ±1 s, no excursion allowance; epa: 2 mph over ±1 s (40 CFR 86.115, taken here
+# without its excursion allowance); strict: no band, any interval the powertrain cannot deliver is a miss.
+MPH_KMH = 1.609344
+TRACE_RULES: dict[str, tuple[float, float] | None] = {"strict": None, "wltp": (2.0, 1.0), "epa": (2.0 * MPH_KMH, 1.0)}
+
+
+def tolerance_band(cycle: DriveCycle, rule: str) -> tuple[np.ndarray, np.ndarray]:
+    """The speed band a test procedure allows around the trace.
+
+    Parameters
+    ----------
+    cycle : DriveCycle
+        The trace (samples ``time_s``, ``speed_kmh``).
+    rule : str
+        ``wltp`` or ``epa`` (:data:`TRACE_RULES`).
+
+    Returns
+    -------
+    lower, upper : ndarray
+        Band edges at every sample, km/h, shape (n_samples,): the lowest / highest trace speed within ± the
+        rule's window of the sample's time, minus / plus its tolerance.
+
+    Raises
+    ------
+    InputError
+        For ``strict`` or an unknown rule.
+    """
+    if TRACE_RULES.get(rule) is None:
+        raise InputError(f"trace rule: no band for {rule!r}; choose one of wltp, epa")
+    tol, window = TRACE_RULES[rule]
+    t, v = np.asarray(cycle.time_s, dtype=float), np.asarray(cycle.speed_kmh, dtype=float)
+    lo_idx = np.searchsorted(t, t - window - 1e-9, side="left")
+    hi_idx = np.searchsorted(t, t + window + 1e-9, side="right") - 1
+    width = int(np.max(np.maximum(np.arange(t.size) - lo_idx, hi_idx - np.arange(t.size)))) if t.size else 0
+    lower, upper = v.copy(), v.copy()
+    for d in range(1, width + 1):  # offsets within the window (1 for a 1 Hz trace)
+        for shift in (d, -d):
+            j = np.arange(t.size) + shift
+            inside = (j >= lo_idx) & (j <= hi_idx)
+            vj = v[np.clip(j, 0, t.size - 1)]
+            lower = np.where(inside, np.minimum(lower, vj), lower)
+            upper = np.where(inside, np.maximum(upper, vj), upper)
+    return lower - tol, upper + tol

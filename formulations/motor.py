@@ -41,6 +41,7 @@ the maximum speed (the same for regeneration, as the paper gives no regeneration
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,23 @@ from formulations.units import rad_s_to_rpm, rpm_to_rad_s
 
 MAP_SCALINGS = ("none", "linear")
 MAP_OUTSIDE = ("error", "hold")
+
+# Physical ranges of a traction motor's data (MotorSpec; the config schema uses the same bounds). Wide enough for
+# any road vehicle's motor, tight enough to catch unit slips (W for kW, N·m for kN·m) that would otherwise run:
+# - power ≤ 1 MW: the strongest road-vehicle traction motors (hypercar, heavy-truck and bus drives) stay below
+#   ~0.6 MW each; mining haul trucks and locomotives (1-3 MW) are not vehicles of this suite;
+# - torque ≤ 5000 N·m at the shaft: heavy-duty truck and bus direct drives reach ~3500 N·m, passenger-car motors
+#   200-800 N·m (a gear's output torque is not a motor's);
+# - speed ≤ 30 000 rpm: production traction motors top out near 20 000-25 000 rpm.
+MAX_MOTOR_POWER_W = 1.0e6
+MAX_MOTOR_TORQUE_NM = 5000.0
+MAX_MOTOR_SPEED_RPM = 30000.0
+# Rated power and rated torque × rated speed are one operating point (P = T·ω): they may differ by rounding of
+# the published figures, not more. The paper's own motors: MG1 70 N·m × 2000 rpm = 14.66 kW vs 15 kW (-2.3 %),
+# MG2 95 N·m × 3000 rpm = 29.85 kW vs 30 kW (-0.5 %), baseline 116 N·m × 3300 rpm = 40.09 kW vs 40 kW (+0.2 %).
+# The peak power needs no such check: the corner speed is defined by it (P_peak / T_max), and the maximum speed
+# must lie above that corner.
+RATED_POWER_TOLERANCE = 0.05
 
 
 @dataclass(frozen=True)
@@ -72,23 +90,45 @@ class MotorSpec:
     rotor_inertia_kg_m2: float = 0.0
 
     def __post_init__(self) -> None:
-        for field_name in ("rated_power_w", "peak_power_w", "rated_torque_nm", "max_torque_nm",
-                           "rated_speed_rpm", "max_speed_rpm"):
+        limits = {"rated_power_w": MAX_MOTOR_POWER_W, "peak_power_w": MAX_MOTOR_POWER_W,
+                  "rated_torque_nm": MAX_MOTOR_TORQUE_NM, "max_torque_nm": MAX_MOTOR_TORQUE_NM,
+                  "rated_speed_rpm": MAX_MOTOR_SPEED_RPM, "max_speed_rpm": MAX_MOTOR_SPEED_RPM}
+        for field_name, hi in limits.items():
             value = getattr(self, field_name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise InputError(f"motor {self.name}: {field_name} must be a positive number, got {value!r}")
+            if not (_is_number(value) and math.isfinite(value) and value > 0):
+                raise InputError(f"motor {self.name}: {field_name} must be a positive number, got {value!r}",
+                                 keys=(field_name,))
+            if value > hi:
+                raise InputError(f"motor {self.name}: {field_name} {value:g} is outside the physical range (0, {hi:g}] "
+                                 "of a road-vehicle traction motor (a unit slip?)", keys=(field_name,))
         inertia = self.rotor_inertia_kg_m2
-        if not (isinstance(inertia, (int, float)) and math.isfinite(inertia) and inertia >= 0):
-            raise InputError(f"motor {self.name}: rotor_inertia_kg_m2 must be a number ≥ 0, got {inertia!r}")
+        if not (_is_number(inertia) and math.isfinite(inertia) and inertia >= 0):
+            raise InputError(f"motor {self.name}: rotor_inertia_kg_m2 must be a number ≥ 0, got {inertia!r}",
+                             keys=("rotor_inertia_kg_m2",))
         if self.peak_power_w < self.rated_power_w or self.max_torque_nm < self.rated_torque_nm:
             raise InputError(
                 f"motor {self.name}: peak power/torque must be ≥ rated power/torque (got {self.peak_power_w:g} W vs "
-                f"{self.rated_power_w:g} W, {self.max_torque_nm:g} N·m vs {self.rated_torque_nm:g} N·m)"
+                f"{self.rated_power_w:g} W, {self.max_torque_nm:g} N·m vs {self.rated_torque_nm:g} N·m)",
+                keys=("peak_power_w", "rated_power_w") if self.peak_power_w < self.rated_power_w
+                else ("max_torque_nm", "rated_torque_nm"),
             )
         if self.max_speed_rpm <= rad_s_to_rpm(self.corner_speed_rad_s):
             raise InputError(
                 f"motor {self.name}: max_speed_rpm {self.max_speed_rpm:g} must exceed the corner speed "
-                f"P_peak/T_max = {rad_s_to_rpm(self.corner_speed_rad_s):.0f} rpm"
+                f"P_peak/T_max = {rad_s_to_rpm(self.corner_speed_rad_s):.0f} rpm",
+                keys=("max_speed_rpm", "peak_power_w", "max_torque_nm"),
+            )
+        if self.rated_speed_rpm > self.max_speed_rpm:
+            raise InputError(f"motor {self.name}: rated_speed_rpm {self.rated_speed_rpm:g} exceeds max_speed_rpm "
+                             f"{self.max_speed_rpm:g}", keys=("rated_speed_rpm", "max_speed_rpm"))
+        at_rated_w = self.rated_torque_nm * rpm_to_rad_s(self.rated_speed_rpm)
+        off = at_rated_w / self.rated_power_w - 1.0
+        if abs(off) > RATED_POWER_TOLERANCE:
+            raise InputError(
+                f"motor {self.name}: rated power {self.rated_power_w / 1e3:g} kW contradicts rated torque × rated "
+                f"speed = {self.rated_torque_nm:g} N·m × {self.rated_speed_rpm:g} rpm = {at_rated_w / 1e3:.4g} kW "
+                f"({100 * off:+.1f} %, more than ±{100 * RATED_POWER_TOLERANCE:g} %: P = T·ω)",
+                keys=("rated_power_w", "rated_torque_nm", "rated_speed_rpm"),
             )
 
     @property
@@ -99,6 +139,11 @@ class MotorSpec:
     @property
     def max_speed_rad_s(self) -> float:
         return rpm_to_rad_s(self.max_speed_rpm)
+
+
+def _is_number(value) -> bool:
+    """A real number, not a bool (``True`` is an ``int`` to Python, not a rating)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
 
 
 # The paper's motors: Table 1 (single-motor baseline) and Table 6 (MG1, MG2).

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from formulations.battery import BatteryPack
+from formulations.cycle import TRACE_RULES
 from formulations.design import K_BOUNDS, PlanetaryDesign
 from formulations.errors import InputError
 from formulations.motor import MAP_SCALINGS, MotorSpec
@@ -134,7 +135,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "grid_step": Key(float, 0.0, 1.0, True), "dp_speeds": Key(int, 3, 2001), "seed": Key(int, 0, 2**32 - 1),
         "tuning_cycles": Key(list, what="a list of cycle names or CSV paths"),
         "heldout_cycles": Key(list, what="a list of cycle names or CSV paths"),
-        "codesign_policy": Key(str, choices=POLICY_NAMES),
+        "codesign_policy": Key(str, choices=POLICY_NAMES), "trace_rule": Key(str, choices=tuple(TRACE_RULES)),
         "codesign_population": Key(int, 2, 100000), "codesign_iterations": Key(int, 1, 100000),
     },
 }

@@ -14,6 +14,7 @@ from formulations.cycle import DriveCycle, validate_trace
 from formulations.errors import InputError
 from iotools import real_road
 from iotools.csv_table import read_csv_strings
+from iotools.gps_readers import numeric_time_s
 from iotools.log_pipeline import log_to_cycle
 from iotools.paths import CYCLES_DIR
 
@@ -179,6 +180,8 @@ def read_cycle_csv(path: str | Path, name: str | None = None) -> DriveCycle:
     if frame.empty:
         raise InputError(f"{path}: no data rows after the header")
     columns = {c: _numeric_column(path, frame, c) for c in REQUIRED_COLUMNS + OPTIONAL_COLUMNS if c in frame}
+    # time_s is seconds by its name: epoch milliseconds (or finer) there are an error, not a 1000x slower cycle
+    numeric_time_s(path, columns["time_s"], tuple(f"line {i + 2}" for i in range(len(frame))), "time_s")
     validate_trace(path, columns["time_s"], columns["speed_kmh"], columns.get("grade_pct"))
     return DriveCycle(
         name=name or path.stem,

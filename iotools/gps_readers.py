@@ -11,6 +11,7 @@ records into a 1 Hz cycle.
 from __future__ import annotations
 
 import json
+import math
 import re
 import xml.parsers.expat
 from dataclasses import dataclass, field
@@ -25,7 +26,8 @@ from formulations.units import KMH_PER_MS
 from iotools.csv_table import read_csv_strings
 
 # Column names accepted in CSV logs (matched case-insensitively, surrounding blanks ignored), by priority.
-TIME_COLUMNS = ("time_s", "time", "timestamp", "datetime", "date_time", "utc")
+TIME_COLUMNS = ("time_s", "time_ms", "time", "timestamp", "timestamp_ms", "datetime", "date_time", "utc")
+NUMERIC_TIME_COLUMNS = {"time_s": 1.0, "time_ms": 1e-3, "timestamp_ms": 1e-3}  # name -> s per unit (names say it)
 LAT_COLUMNS = ("lat", "latitude", "lat_deg")
 LON_COLUMNS = ("lon", "lng", "long", "longitude", "lon_deg")
 SPEED_COLUMNS = {  # name -> factor to km/h
@@ -318,6 +320,8 @@ def read_barefoot_json(path: str | Path) -> LogRecords:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}: line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg})") from None
+    except RecursionError:
+        raise InputError(f"{path}: JSON nested too deeply to read (a barefoot log is a flat list of records)") from None
     if not isinstance(data, list):
         raise InputError(f"{path}: expected a JSON list of records, found {type(data).__name__}")
     where = tuple(f"record {i + 1}" for i in range(len(data)))
@@ -333,10 +337,10 @@ def read_barefoot_json(path: str | Path) -> LogRecords:
             lon[i], lat[i] = float(m.group(1)), float(m.group(2))  # WKT order: lon lat
         except (AttributeError, ValueError):
             raise InputError(
-                f"{path}: {where[i]}, key 'point': expected 'POINT(lon lat)', got {rec['point']!r}"
+                f"{path}: {where[i]}, key 'point': expected 'POINT(lon lat)', got {_short(rec['point'])}"
             ) from None
-        times.append(str(rec["time"]))
-    stamps = _parse_datetimes(path, pd.Series(times, dtype=object), where, "key 'time'")
+        times.append(rec["time"])
+    stamps, notes = _json_times(path, times, where)
     return _finish(
         path,
         stamps,
@@ -346,8 +350,34 @@ def read_barefoot_json(path: str | Path) -> LogRecords:
         lon=lon,
         lat_label="key 'point'",
         lon_label="key 'point'",
-        start_time=times[0] if times else "",
+        start_time=str(times[0]) if times else "",
+        notes=notes,
     )
+
+
+def _json_times(path: Path, times: list, where: tuple[str, ...]) -> tuple[np.ndarray, dict]:
+    """The ``time`` of every record: all ISO 8601 strings (:func:`_iso_stamps`, UTC when zone-less) or all
+    numbers (:func:`_numeric_time_s`, the unit read from their size), never a mix."""
+    label = "key 'time'"
+    if not times:
+        return np.empty(0), {}
+    numeric = np.array([isinstance(t, (int, float)) and not isinstance(t, bool) for t in times])
+    if numeric.all():
+        values = np.array(times, dtype=float)
+        if not np.isfinite(values).all():
+            i = int(np.argmax(~np.isfinite(values)))
+            raise InputError(f"{path}: {where[i]}, {label}: not a finite number {times[i]!r}")
+        stamps, unit = numeric_time_s(path, values, where, "time")
+        return stamps, {"time_unit": unit}
+    strings = np.array([isinstance(t, str) for t in times])
+    same = numeric if numeric[0] else strings
+    if not same.all():
+        i = int(np.argmax(~same))
+        like = f" like the first record's {times[0]!r}" if i else ""
+        raise InputError(f"{path}: {where[i]}, {label}: expected an ISO 8601 string or a number{like}, "
+                         f"got {_short(times[i])}")
+    stamps = _iso_stamps(path, [t.strip() for t in times], where, label, default_utc=True)
+    return stamps, {"time_unit": "ISO 8601 date-time"}
 
 
 def read_csv_log(path: str | Path, *, date_glitches: str = "drop", speed_column: str | None = None) -> LogRecords:
@@ -451,12 +481,14 @@ def read_csv_log(path: str | Path, *, date_glitches: str = "drop", speed_column:
             if not np.isfinite(stamps).all():
                 i = int(np.argmax(~np.isfinite(stamps)))
                 raise InputError(f"{path}: {where[i]}, column '{time_col}': not a finite number {raw_time.iloc[i]!r}")
+            stamps, notes["time_unit"] = numeric_time_s(path, stamps, where, time_col)
         else:
-            if numeric.notna().any() and numeric.isna().any() and time_col.lower() == "time_s":
+            if numeric.notna().any() and numeric.isna().any() and time_col.lower() in NUMERIC_TIME_COLUMNS:
                 i = int(np.argmax(numeric.isna().to_numpy()))
                 what = "empty value" if raw_time.iloc[i] == "" else f"not a number: {raw_time.iloc[i]!r}"
                 raise InputError(f"{path}: {where[i]}, column '{time_col}': {what}")
-            stamps = _parse_datetimes(path, raw_time, where, f"column '{time_col}'")
+            stamps = _iso_stamps(path, raw_time.tolist(), where, f"column '{time_col}'", default_utc=True)
+            notes["time_unit"] = "ISO 8601 date-time"
         start_time = raw_time.iloc[0]
 
     lat = lon = speed = None
@@ -497,19 +529,82 @@ def _one_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
-def _parse_datetimes(path: Path, raw: pd.Series, where: tuple[str, ...], label: str) -> np.ndarray:
-    """Seconds since the epoch (UTC; values without a zone are taken as UTC) of date-time strings."""
-    raw = raw.astype(str).str.strip()
-    parsed = pd.to_datetime(raw, utc=True, errors="coerce", format="ISO8601")
-    if parsed.isna().any():
-        fallback = pd.to_datetime(raw[parsed.isna()], utc=True, errors="coerce", format="mixed")
-        parsed = parsed.copy()
-        parsed[parsed.isna()] = fallback
-    if parsed.isna().any():
-        i = int(np.argmax(parsed.isna().to_numpy()))
-        what = "empty value" if raw.iloc[i] == "" else f"unparseable date/time {raw.iloc[i]!r}"
-        raise InputError(f"{path}: {where[i]}, {label}: {what}")
-    return (parsed - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy()
+# Numeric time stamps: seconds since some start (below 1e8 s = 3.2 years), or a count since the Unix epoch told
+# apart by its size. From 1973-03-03 (1e8 s) to 5138 (1e11 s) an epoch count has 9-11 digits in s, 12-14 in ms,
+# 15-17 in µs and 18-20 in ns: the ranges do not overlap, so the unit is not a guess for any date a log can
+# carry. Every record of a log must fall in the same range.
+EPOCH_RANGES = ((1e8, 1e11, 1.0, "epoch seconds"), (1e11, 1e14, 1e-3, "epoch milliseconds"),
+                (1e14, 1e17, 1e-6, "epoch microseconds"), (1e17, 1e20, 1e-9, "epoch nanoseconds"))
+
+
+def numeric_time_s(path: Path, values: np.ndarray, where: tuple[str, ...], column: str) -> tuple[np.ndarray, str]:
+    """Convert numeric time stamps to seconds and say which unit they were in.
+
+    A column named with its unit (:data:`NUMERIC_TIME_COLUMNS`) is taken in that unit; otherwise the unit is
+    read from the size of the values (:data:`EPOCH_RANGES`).
+
+    Parameters
+    ----------
+    path : Path
+        The file, for messages.
+    values : ndarray
+        The finite time stamps as written, shape (n_records,).
+    where : tuple of str
+        Each record's place in the file (e.g. ``"line 17"``), for messages.
+    column : str
+        The column (or key) name.
+
+    Returns
+    -------
+    seconds : ndarray
+        The time stamps, s (since the epoch, or since the log's own start), shape (n_records,).
+    unit : str
+        What the values were, e.g. ``"seconds"`` or ``"epoch milliseconds (told by the size of the values:
+        12-14 digits)"``, for the records' ``notes["time_unit"]``.
+
+    Raises
+    ------
+    InputError
+        Values of mixed ranges, values ≥ 1e20, or a ``time_s`` column holding epoch milliseconds or finer;
+        the message names the record.
+    """
+    label = f"column '{column}'"
+    factor = NUMERIC_TIME_COLUMNS.get(column.lower())
+    if factor is not None and factor != 1.0:
+        return values * factor, f"milliseconds (column name '{column}')"
+    # per record: -1 = seconds since a start, else the index into EPOCH_RANGES (len(EPOCH_RANGES): too large)
+    cls = np.where(values < EPOCH_RANGES[0][0], -1, np.searchsorted([r[1] for r in EPOCH_RANGES], values, "right"))
+    first = int(cls[0])
+    odd = cls != first
+    if odd.any():
+        i = int(np.argmax(odd))
+        raise InputError(f"{path}: {where[i]}, {label}: time {values[i]:.15g} is not in the range of the first "
+                         f"record's {values[0]:.15g} ({_range_name(first)} vs {_range_name(int(cls[i]))}): "
+                         "mixed time units")
+    if first == len(EPOCH_RANGES):
+        raise InputError(f"{path}: {where[0]}, {label}: time {values[0]:.15g} is too large for any time unit "
+                         "(≥ 1e20: not epoch seconds, ms, µs or ns)")
+    if first == -1:
+        return values, "seconds"
+    lo, _, scale, name = EPOCH_RANGES[first]
+    if factor == 1.0 and scale != 1.0:
+        raise InputError(f"{path}: {where[0]}, {label}: time {values[0]:.15g} looks like {name}, but the column "
+                         f"name says seconds; rename the column (e.g. to 'timestamp' or 'time_ms')")
+    digits = f"{round(math.log10(lo)) + 1}-{round(math.log10(lo)) + 3} digits"
+    return values * scale, f"{name} (told by the size of the values: {digits})"
+
+
+def _short(value: object, limit: int = 60) -> str:
+    """``repr`` of a value cut to ``limit`` characters (deeply nested or long values stay one short line)."""
+    try:
+        text = repr(value)
+    except RecursionError:
+        text = f"a deeply nested {type(value).__name__}"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _range_name(k: int) -> str:
+    return "seconds since a start" if k == -1 else EPOCH_RANGES[k][3] if k < len(EPOCH_RANGES) else "too large"
 
 
 def _numeric(path: Path, frame: pd.DataFrame, column: str, where: tuple[str, ...]) -> np.ndarray:

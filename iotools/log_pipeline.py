@@ -17,6 +17,7 @@ method, filter, repairs, the distance before and after (``distance_before_m``, `
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +34,13 @@ DEFAULT_STOP_SPEED_KMH = 15.0  # held fixes after a slower step are a genuine st
 DEFAULT_MAX_JUMP_SPEED_KMH = 250.0  # an apparent speed above this between fixes is a jump (outage)
 DEFAULT_DEHOLD_STOP_KMH = 0.5  # runs of logged speed below this are stops (kept flat by de-hold)
 DEFAULT_SMOOTH_S = 5  # centred moving average window, samples at 1 Hz
+# The longest window accepted, s: 10 minutes already averages a whole urban trip into one speed (the stand-ins use
+# 3 s, the default is 5 s); a longer one is a typo (1e12 would ask for a 7 TiB padded array), not a filter.
+MAX_SMOOTH_S = 600.0
+# A position log in which more than this share of the steps between fixes are implausible jumps (apparent speed
+# above max_jump_speed_kmh) is refused: the repair is for occasional outages and gaps, and dropping the distance
+# of most steps would leave a cycle near standstill (a steady 288 km/h track became an all-zero cycle).
+MAX_JUMP_STEP_SHARE = 0.25
 
 
 def haversine_m(lat1_deg, lon1_deg, lat2_deg, lon2_deg) -> np.ndarray:
@@ -210,8 +218,9 @@ def moving_average(values: np.ndarray, window: float) -> np.ndarray:
 
 def _odd_window(window: float) -> int:
     """The moving-average window in samples: ``window`` rounded up to an odd count (0 stays 0)."""
-    if not (window >= 0 and math.isfinite(window)):
-        raise InputError(f"smoothing window must be a finite number ≥ 0 s, got {window!r}")
+    if not (isinstance(window, numbers.Real) and not isinstance(window, bool) and 0 <= window <= MAX_SMOOTH_S):
+        raise InputError(f"smoothing window (smooth_s, --smooth-s) must be a number in [0, {MAX_SMOOTH_S:g}] s "
+                         f"(samples at 1 Hz), got {window!r}")
     n = int(math.ceil(window))
     return n + 1 if n > 0 and n % 2 == 0 else n
 
@@ -380,6 +389,7 @@ def cycle_from_fixes(
     t, lat, lon = records.time_s, records.lat_deg, records.lon_deg
     raw_steps = haversine_m(lat[:-1], lon[:-1], lat[1:], lon[1:])
     rep = repair_fixes(t, lat, lon, stop_speed_kmh=stop_speed_kmh, max_jump_speed_kmh=max_jump_speed_kmh)
+    _check_jumps(records, rep, raw_steps, max_jump_speed_kmh)
     tk, latk, lonk = t[rep.keep], lat[rep.keep], lon[rep.keep]
     if tk.size < 2 or tk[-1] < 1.0:
         raise InputError(f"{records.source}: fewer than two usable fixes at least 1 s apart after outage repair")
@@ -411,6 +421,25 @@ def cycle_from_fixes(
         **_smoothing_meta(smooth_s, before, before, after, _max_accel(grid, v_raw_kmh), _max_accel(grid, v_kmh)),
     }
     return DriveCycle(name or Path(records.source).stem, grid, v_kmh, source=records.source, meta=meta)
+
+
+def _check_jumps(records: LogRecords, rep: FixRepair, raw_steps_m: np.ndarray, max_jump_speed_kmh: float) -> None:
+    """Refuse a track whose steps are mostly implausible jumps (:data:`MAX_JUMP_STEP_SHARE`), or whose every
+    moving step was one: the jump repair would turn it into a cycle near or at standstill."""
+    n_steps = raw_steps_m.size
+    lost = rep.jumps + rep.discontinuities
+    moving = int(np.count_nonzero(raw_steps_m))
+    if lost == 0 or (lost <= MAX_JUMP_STEP_SHARE * n_steps and lost < moving):
+        return
+    apparent = ms_to_kmh(raw_steps_m / np.diff(records.time_s))
+    fast = apparent > max_jump_speed_kmh
+    fast = fast if fast.any() else np.ones_like(fast)
+    raise InputError(
+        f"{records.source}: {lost} of {n_steps} steps between fixes are faster than the jump limit "
+        f"{max_jump_speed_kmh:g} km/h (apparent speed median {np.median(apparent[fast]):.0f} km/h, first near "
+        f"{records.where[int(np.argmax(fast)) + 1]}): not a road drive at its time stamps (a wrong time unit, or "
+        "not a vehicle track); the jump repair only bridges occasional outages"
+    )
 
 
 def cycle_from_speed_log(

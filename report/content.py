@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
+from report.controller_section import controller_sentence, section_paragraphs
 from report.latex import Latex, fmt_number, is_number, join, latex_escape
 from report.registry import STATIC_PROVENANCE
 from report.views import sensitivity_rows, table7_model
@@ -278,7 +279,8 @@ HEADLINE = (
     ("sizing", _sizing), ("cycle_stats", _cycle_stats), ("motor_matching", _motor_matching),
     ("transmission", _transmission), ("identification", _identification), ("energy_comparison", _energy),
     ("energy_sensitivity", _sensitivity),
-    ("relaxation", _relaxation), ("pso_vs_dp", _pso_vs_dp), ("performance", _performance), ("pareto", _pareto),
+    ("relaxation", _relaxation), ("pso_vs_dp", _pso_vs_dp), ("controller", controller_sentence),
+    ("performance", _performance), ("pareto", _pareto),
 )
 _NEEDS_ALL_RESULTS = {_sensitivity}
 
@@ -301,6 +303,8 @@ def section_text(key: str, results: dict) -> list[Latex]:
     if key == "energy_comparison" and isinstance(results.get("energy_sensitivity"), list):
         text = _sensitivity(results["energy_sensitivity"], results, "tab:energy-headline-energy-comparison")
         return [text] if text else []
+    if key == "controller":
+        return section_paragraphs(results)
     if key == "identification" and isinstance(results.get("identification"), dict):
         text = _identification(results["identification"])
         return [text] if text else []

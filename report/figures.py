@@ -316,7 +316,31 @@ def atlas_landscape(data: dict[str, pd.DataFrame], results: dict, path: Path) ->
         raise FigureDataError(f"design atlas: {exc}") from exc
 
 
+def mode_timeline(data: dict[str, pd.DataFrame], results: dict, path: Path) -> None:
+    """The best implementable policy's mode against the DP's on UDDS (``controller`` study), over the speed."""
+    trace = data["controller_timeline_udds"]
+    _need(trace, "controller_timeline_udds", ("t_s", "speed_kmh", "mode_policy", "mode_dp"))
+    t = trace["t_s"].to_numpy(dtype=float)
+    info = (results.get("controller") or {}).get("timeline_udds") or {}
+    fig = _new(7.5, 4.2)
+    ax_v, ax_p, ax_d = fig.subplots(3, 1, sharex=True, height_ratios=(2.2, 1, 1))
+    ax_v.plot(t, trace["speed_kmh"], "k-", lw=0.8)
+    ax_v.set_ylabel("speed [km/h]")
+    names = ["mg1", "mg2", "dual"]
+    for ax, col, label in ((ax_p, "mode_policy", f"policy {info.get('policy', '')}".strip()), (ax_d, "mode_dp", "DP")):
+        mode = trace[col].astype(str).to_numpy()
+        _mode_background(ax, t, mode)
+        ax.step(t, [names.index(m) if m in names else -1 for m in mode], where="post", color="k", lw=0.6)
+        ax.set_yticks(range(3), names)
+        ax.set_ylabel(label)
+    handles, labels = ax_d.get_legend_handles_labels()
+    ax_v.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 1.0), fontsize=7, ncol=3, frameon=False)
+    ax_d.set_xlabel("time [s]")
+    _save(fig, path)
+
+
 BUILDERS: dict[str, Callable[[dict[str, pd.DataFrame], dict, Path], None]] = {
+    "mode_timeline": mode_timeline,
     "efficiency_maps": efficiency_maps,
     "operating_points": operating_points,
     "udds_trace": udds_trace,

@@ -104,6 +104,11 @@ SECTIONS: tuple[Section, ...] = (
         r"Design level: the PSO's best $(k, i_1, i_0)$ against an exhaustive design grid. Control "
         r"level: the rule-based strategy with the optimal split against dynamic programming."),
         "pso_vs_dp"),
+    Section("controller", L("Implementable controllers against dynamic programming"), ("controller",), L(
+        r"Causal policies (each interval decided from its own demand and the past) tuned on some cycles and judged "
+        r"on others against dynamic programming, both charged the same rotor kinetic-energy and shift costs: the "
+        r"rule of Fig.~4, the rule with its thresholds tuned for the design, and a threshold-free instantaneous "
+        r"minimisation; and the PSO of $(k, i_1, i_0)$ run with the best policy (co-design)."), "controller"),
     Section("performance", L("Driving performance"), ("performance",), L(
         r"Acceleration, top speed and gradeability of the single-motor car and the dual-motor designs."),
         "performance"),
@@ -271,6 +276,50 @@ TABLES: dict[str, TableSpec] = {s.stem: s for s in (
         notes=(("note", ""),), group_by="level",
     ),
     TableSpec("pso_convergence", "transmission", L("PSO convergence."), table=False),
+    TableSpec(
+        "controller", "controller",
+        L(r"Every policy against dynamic programming on the held-out cycles, per design: DC-bus energy including "
+          r"the rotor kinetic-energy and shift costs, its gap to DP, and mode changes per km beside DP's (ratio "
+          r"$\le 1.5$ is the drivability limit)."),
+        (Column("policy", L("Policy"), "text"), Column("cycle", L("Cycle"), "text"),
+         Column("energy_kwh", L("[kWh]"), ".4f", L("Policy")), Column("dp_energy_kwh", L("DP [kWh]"), ".4f"),
+         Column("gap_pct", L(r"Gap [\%]"), "+.3f"), Column("shifts_per_km", L("[1/km]"), ".2f", L("Shifts")),
+         Column("dp_shifts_per_km", L("DP [1/km]"), ".2f", L("Shifts")), Column("shift_ratio", L("ratio"), ".2f",
+                                                                              L("Shifts"))),
+        hidden=("shifts",), group_by="design", max_rows=60, only_listed=True,
+    ),
+    TableSpec(
+        "controller_designs", "controller",
+        L(r"The designs of the controller study in Table~5's neighbourhood: the paper's primary and optimised "
+          r"ratios, our rule-based PSO's and the co-designed ones (PSO under the best policy), with their held-out "
+          r"energies under the rule, the best policy and DP."),
+        (Column("design", L("Design"), "text"), Column("k", L("$k$"), ".3f"), Column("i1", L("$i_1$"), ".3f"),
+         Column("i0", L("$i_0$"), ".3f"), Column("rule_kwh", L("Rule"), ".4f", L("Held-out energy [kWh]")),
+         Column("best_policy_kwh", L("Best policy"), ".4f", L("Held-out energy [kWh]")),
+         Column("dp_kwh", L("DP"), ".4f", L("Held-out energy [kWh]")),
+         Column("best_gap_pct", L(r"Gap [\%]"), "+.3f")),
+        notes=(("source", ""),), only_listed=True,
+    ),
+    TableSpec(
+        "controller_tuned", "controller",
+        L(r"The rule's thresholds and hysteresis band tuned for each design on the tuning cycles (km/h)."),
+        (Column("design", L("Design"), "text"), Column("k", L("$k$"), ".3f"), Column("i1", L("$i_1$"), ".3f"),
+         Column("i0", L("$i_0$"), ".3f"), Column("mg1_max_speed_kmh", L("MG1 up to"), ".2f"),
+         Column("mg2_max_speed_kmh", L("MG2 up to"), ".2f"), Column("hysteresis_kmh", L("Band"), ".2f")),
+        only_listed=True,
+    ),
+    TableSpec(
+        "pso_vs_dp_codesign", "controller",
+        L(r"The rule-based PSO's design and the co-designed one under the rule, the co-design's policy and DP, summed "
+          r"over the PSO's cycles (DC-bus energy including transition costs): does the ranking of designs change?"),
+        (Column("design", L("Design"), "text"), Column("controller", L("Controller"), "text"),
+         Column("k", L("$k$"), ".3f"), Column("i1", L("$i_1$"), ".3f"), Column("i0", L("$i_0$"), ".3f"),
+         Column("energy_kwh", L("Energy [kWh]"), ".4f"),
+         Column("better_under_this_controller", L("Better"), "text", align="c")),
+        only_listed=True,
+    ),
+    TableSpec("codesign_convergence", "controller", L("Co-design PSO convergence."), table=False),
+    TableSpec("controller_timeline_udds", "controller", L("Mode timeline on UDDS."), table=False),
     TableSpec("performance", "performance", L(
         r"Driving performance of the single-motor car and the dual-motor designs against the targets of the "
         r"paper's Table~1."),
@@ -329,6 +378,9 @@ FIGURES: dict[str, FigureSpec] = {f.stem: f for f in (
     FigureSpec("forward_udds", "performance", "speed_tracking", L(
         r"UDDS driven by the forward model (a driver model following the trace): target and actual speed, "
         r"and their difference."), width=r"0.8\linewidth"),
+    FigureSpec("controller_timeline_udds", "controller", "mode_timeline", L(
+        r"UDDS with the default design: the mode chosen by the best implementable policy (middle) and by dynamic "
+        r"programming (bottom) at every interval, over the speed (top).")),
     FigureSpec("pso_convergence", "transmission", "convergence", L(
         r"Convergence of the PSO: the best energy found so far over the iterations."), width=r"0.6\linewidth"),
     FigureSpec("pareto", "pareto", "pareto_front", L(

@@ -13,7 +13,7 @@ Objective (:class:`CodesignObjective`): the motors' DC-bus energy including the 
 energy and shift energy, :func:`solvers.dp.trajectory_transitions`) summed over the objective's cycles, plus the
 tuning's drivability weight per mode change (:data:`formulations.policies.TUNING_SHIFT_WEIGHT_J`) — the objective
 of :func:`solvers.policies.tune_rule`, so that the co-designed controller is the tuned rule. Constraints: eqs.
-(19)–(21), the trace (as :class:`solvers.objective.DesignObjective`: intervals no design can follow excused) and a
+(19)–(21), the trace (as :class:`solvers.objective.DesignObjective` judges it, ``trace_rule``) and a
 valid rule (``v_MG1 + h + 0.5 km/h ≤ v_MG2``). The initial swarm is pymoo's Latin hypercube with the given seed
 particles in front (e.g. the rule-based PSO's design with its tuned thresholds), so the co-design can only improve on
 them.
@@ -155,10 +155,10 @@ class CodesignObjective:
                 trans, _, sh = trajectory_transitions(TransitionCosts.for_powertrain(pt), res.mode,
                                                       res.omega_mg1_rad_s, res.omega_mg2_rad_s)
                 miss = res.trace_miss_mask()
-                counted = miss & ~excused[None, :]
-                per_cycle[sel, c] = ((res.battery_power_w * res.dt_s).sum(axis=1) + trans) / J_PER_KWH
+                per_cycle[sel, c] = ((res.battery_power_w * res.dt_s).sum(axis=1) + trans) / J_PER_KWH + b.catch_up_kwh(
+                    cycle, res.shortfall_w)
                 shifts[sel, c] = sh
-                missed[sel, c] = (np.where(counted, res.shortfall_w, 0.0) * res.dt_s).sum(axis=1) / J_PER_KWH
+                missed[sel, c] = b.trace_constraint(cycle, pt, miss, res.shortfall_w, excused)
                 miss_steps[sel, c] = miss.sum(axis=1)
         g[:, 3] = missed.sum(axis=1)
         energy = per_cycle.sum(axis=1)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from formulations.battery import BatteryPack
-from formulations.cycle import DriveCycle
+from formulations.cycle import TRACE_RULES, DriveCycle
 from formulations.demand import WheelDemand, wheel_demand
 from formulations.design import K_BOUNDS
 from formulations.errors import InputError
@@ -30,14 +30,18 @@ from formulations.transmission import adhesion_force_n, constraint_values
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC
+from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual
+from solvers.trace import judge_trace
 
 PAPER_OBJECTIVE_CYCLES = ("China_CITY", "Zibo_suburban", "UDDS")  # section 3.3.2 (2)
 CYCLE_STAND_INS = {"China_CITY": "Zibo_urban"}  # not public (data/configs/study.toml does the same)
 MEASURES = ("terminal", "soc")
 CONSTRAINT_NAMES = ("g19_grade", "g20_adhesion", "g21_top_speed", "g_trace_miss_kwh")
+# Under a tolerance rule a lagging design delivers its missed wheel energy later, while catching up; the objective
+# charges it at the transmission efficiency and this nominal motor efficiency (the DP's rotor-energy efficiency).
+CATCH_UP_MOTOR_EFFICIENCY = 0.9
 _DEFAULT_MAX_DESIGN_STEPS = 400_000  # designs x steps per simulate_dual call (bounds the memory)
 
 
@@ -160,8 +164,9 @@ class ObjectiveValues:
     per_cycle_kwh : ndarray
         The energy per cycle, kWh, shape (n, n_cycles).
     constraints : ndarray
-        ``g ≤ 0`` values, shape (n, 4), in the order of :data:`CONSTRAINT_NAMES` (the last is the missed
-        wheel energy summed over the cycles, kWh).
+        ``g ≤ 0`` values, shape (n, 4), in the order of :data:`CONSTRAINT_NAMES` (the last is the trace
+        constraint summed over the cycles: with ``trace_rule="strict"`` the missed wheel energy, kWh; with
+        ``wltp``/``epa`` the largest distance below the test procedure's speed band, km/h).
     miss_steps : ndarray of int
         Steps with a trace miss (excused ones included), shape (n, n_cycles).
     excused_steps : ndarray of int
@@ -209,6 +214,10 @@ class DesignObjective:
         Designs × steps per ``simulate_dual`` call (bounds the memory).
     n_evaluations : int
         Designs evaluated so far (simulated or not).
+    trace_rule : {"strict", "wltp", "epa"}
+        How trace following is judged (:func:`solvers.trace.judge_trace`): ``strict`` — every interval the
+        design cannot deliver is a miss (except those no design can follow); ``wltp`` / ``epa`` — the forward
+        check of the speed against the test procedure's band (±2 km/h or ±2 mph over ±1 s).
 
     Notes
     -----
@@ -227,11 +236,15 @@ class DesignObjective:
     Trace misses: a design misses the trace at an interval where it delivers less wheel power than asked
     (:meth:`solvers.simulate.SimulationResult.trace_miss_mask`, the steps ``summary()["trace_miss"]``
     counts). Intervals that no car of this class can follow (:func:`unavoidable_miss`) are excused from the
-    constraint.
+    strict constraint. Under a test procedure's rule (``trace_rule``) there are no excuses: a design is feasible
+    when its actual speed — the backward model's misses followed forward — stays inside the speed band on every
+    cycle (:func:`solvers.trace.judge_trace`); the strict misses are still counted (``miss_steps``), and the wheel
+    energy a lagging design fails to deliver is charged as delivered later (:meth:`catch_up_kwh`), so that lagging
+    never makes a design cheaper.
     """
 
     cycles: Sequence[DriveCycle] = field(default_factory=objective_cycles)
-    vehicle: Vehicle = field(default_factory=Vehicle)
+    vehicle: Vehicle = field(default_factory=paper_vehicle)
     mg1: MotorModel | None = None
     mg2: MotorModel | None = None
     strategy: RuleBasedStrategy = field(default_factory=RuleBasedStrategy)
@@ -240,8 +253,11 @@ class DesignObjective:
     battery: BatteryPack | None = None  # the pack of measure "soc" (default: the paper's)
     max_design_steps: int = _DEFAULT_MAX_DESIGN_STEPS
     n_evaluations: int = 0  # designs evaluated so far (simulated or not)
+    trace_rule: str = "strict"
 
     def __post_init__(self) -> None:
+        if self.trace_rule not in TRACE_RULES:
+            raise InputError(f"objective: trace_rule must be one of {', '.join(TRACE_RULES)}, got {self.trace_rule!r}")
         if self.measure not in MEASURES:
             raise InputError(f"objective: measure must be one of {', '.join(MEASURES)}, got {self.measure!r}")
         if self.max_design_steps < 1:
@@ -329,8 +345,56 @@ class DesignObjective:
         result = simulate_dual(cycle, self.vehicle, powertrain, self.strategy, battery=battery,
                                soc_init=self.soc_init, demand=demand)
         miss = result.trace_miss_mask()  # the steps summary()["trace_miss"] counts
-        counted = miss & ~excused[None, :]
-        missed_kwh = (np.where(counted, result.shortfall_w, 0.0) * result.dt_s).sum(axis=1) / J_PER_KWH
-        return result.energies_kwh(), missed_kwh, miss.sum(axis=1)
+        g = self.trace_constraint(cycle, powertrain, miss, result.shortfall_w, excused)
+        return result.energies_kwh() + self.catch_up_kwh(cycle, result.shortfall_w), g, miss.sum(axis=1)
+
+    def catch_up_kwh(self, cycle: DriveCycle, shortfall_w: np.ndarray) -> np.ndarray:
+        """Energy charged for catching up, under a test procedure's rule: the wheel energy a lagging design failed to
+        deliver, delivered later, at η_t and a nominal motor efficiency (:data:`CATCH_UP_MOTOR_EFFICIENCY`).
+
+        Parameters
+        ----------
+        cycle : DriveCycle
+            The cycle.
+        shortfall_w : ndarray
+            Wheel power demanded but not delivered, W, shape (n, n_steps).
+
+        Returns
+        -------
+        ndarray
+            kWh, shape (n,); 0 under the strict rule (a design that misses is infeasible there).
+        """
+        if self.trace_rule == "strict":
+            return np.zeros(np.shape(shortfall_w)[0])
+        wheel_kwh = (np.asarray(shortfall_w) * cycle.dt_s).sum(axis=1) / J_PER_KWH
+        return wheel_kwh / (self.vehicle.transmission_efficiency * CATCH_UP_MOTOR_EFFICIENCY)
+
+    def trace_constraint(self, cycle: DriveCycle, powertrain: DualMotorPowertrain, miss: np.ndarray,
+                         shortfall_w: np.ndarray, excused: np.ndarray) -> np.ndarray:
+        """The trace constraint of designs on one cycle under :attr:`trace_rule` (``g ≤ 0`` feasible).
+
+        Parameters
+        ----------
+        cycle : DriveCycle
+            The cycle.
+        powertrain : DualMotorPowertrain
+            The designs (n).
+        miss : ndarray of bool
+            Strict misses of the backward simulation, shape (n, n_steps).
+        shortfall_w : ndarray
+            Wheel power demanded but not delivered, W, shape (n, n_steps).
+        excused : ndarray of bool
+            Intervals no design can follow (:func:`unavoidable_miss`), shape (n_steps,).
+
+        Returns
+        -------
+        ndarray
+            Shape (n,): ``strict`` — missed wheel energy outside the excused intervals, kWh; ``wltp``/``epa`` —
+            the largest distance below the test procedure's speed band, km/h (0 inside).
+        """
+        if self.trace_rule == "strict":
+            counted = miss & ~excused[None, :]
+            return (np.where(counted, shortfall_w, 0.0) * cycle.dt_s).sum(axis=1) / J_PER_KWH
+        return judge_trace(cycle, self.vehicle, powertrain, miss, self.trace_rule, self.strategy).excess_kmh
 
 

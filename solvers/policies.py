@@ -670,6 +670,5 @@ class PolicyObjective(DesignObjective):
             pc = path_costs(table, instant_states(table, costs, self.instant), costs)
             energy_j, shortfall = pc.dc_energy_j, pc.shortfall_w
             miss = shortfall > table.miss_threshold_w
-        counted = miss & ~excused[None, :]
-        missed_kwh = (np.where(counted, shortfall, 0.0) * demand.dt_s).sum(axis=1) / J_PER_KWH
-        return energy_j / J_PER_KWH, missed_kwh, miss.sum(axis=1)
+        g = self.trace_constraint(cycle, powertrain, miss, shortfall, excused)
+        return energy_j / J_PER_KWH + self.catch_up_kwh(cycle, shortfall), g, miss.sum(axis=1)

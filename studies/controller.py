@@ -38,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from formulations.design import PlanetaryDesign
+from formulations.design import PRIMARY_DESIGN, PlanetaryDesign
 from formulations.errors import InputError
 from formulations.planetary import MODE_NAMES, DualMotorPowertrain
 from formulations.policies import POLICY_NAMES
@@ -199,7 +199,7 @@ def run(ctx: StudyContext) -> StudyResult:
         [{"design": n, **{k: v for k, v in per_design[n]["tuned"].items() if k != "design"},
           **per_design[n]["tuned"]["design"]} for n in names]).assign(
         tuning_cycles=lambda t: t["tuning_cycles"].map("+".join)),
-        "controller_timeline_udds": timeline["table"]}
+        "controller_timeline_udds": timeline["table"], "controller_designs": _designs_table(results)}
     d0 = per_design["default"]
     summary = [
         f"best policy {best}: {d0['best_heldout_gap_pct']:.3f} % above the DP on {', '.join(heldout)} (default "
@@ -229,6 +229,21 @@ def _timeline(ctx, vehicle, strategy, design, mg1, mg2, policy, tuned, instant, 
     })
     return {"table": table, "dp_energy_kwh": float(dp.dp_energy_kwh[0]),
             "policy_energy_kwh": float(run.dc_energy_kwh[0])}
+
+
+def _designs_table(r: dict) -> pd.DataFrame:
+    """The study's designs beside the paper's primary design (Table 5's neighbourhood), held-out energies."""
+    rows = [{"design": "paper primary", "k": PRIMARY_DESIGN.k, "i1": PRIMARY_DESIGN.i1, "i0": PRIMARY_DESIGN.i0,
+             "source": "the paper's Table 5 (ratios only)"}]
+    for name, d in r["designs"].items():
+        b = r["per_design"][name]
+        best = b["policies"][b["best_policy"]]
+        rows.append({"design": name, "k": d["k"], "i1": d["i1"], "i0": d["i0"],
+                     "rule_kwh": b["policies"]["rule"]["heldout_energy_kwh"],
+                     "best_policy_kwh": best["heldout_energy_kwh"], "dp_kwh": best["heldout_dp_energy_kwh"],
+                     "best_gap_pct": best["heldout_gap_pct"],
+                     "source": f"{d['source']}; best policy {b['best_policy']}"})
+    return pd.DataFrame(rows)
 
 
 def _table(per_design: dict) -> pd.DataFrame:

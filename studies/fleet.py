@@ -44,7 +44,7 @@ from iotools.cycles import LOG_SUFFIXES, load_cycle
 from solvers.distributed import ChunkFailure, ChunkStore, Engine, fingerprint, run_chunks
 from studies.cluster import add_engine_flags, engine_spec
 from studies.common import add_config_flags, add_debug_flag, jsonable, run_cli
-from studies.evaluate import evaluate_cycle, evaluation_config
+from studies.evaluate import STRATEGIES, evaluate_cycle, evaluation_config
 
 CHUNK_TRIPS = 8  # trips per task (fixed: the chunking never depends on the engine)
 WORST_TRIPS = 5
@@ -70,7 +70,8 @@ class FleetPowertrain:
 
 @dataclass(frozen=True)
 class FleetTask:
-    """What every chunk of trips shares: the configuration, the powertrains and the strategy (``rule``/``dp``)."""
+    """What every chunk of trips shares: the configuration, the powertrains and the strategy (as
+    ``studies.evaluate --strategy``)."""
 
     cfg: Config
     powertrains: tuple[FleetPowertrain, ...]
@@ -273,8 +274,8 @@ def run_fleet(folder: Path, cfg: Config, out: Path, engine: Engine, designs: tup
         A running engine (:class:`solvers.distributed.Engine`).
     designs : tuple of FleetPowertrain
         Further dual-motor designs (:func:`parse_design`).
-    strategy : {"rule", "dp"}
-        The dual-motor car's control.
+    strategy : str
+        The dual-motor car's control, one of :data:`studies.evaluate.STRATEGIES`.
     chunk : int
         Trips per task.
     recursive : bool
@@ -374,7 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("build/fleet"), help="output folder (default build/fleet)")
     p.add_argument("--design", action="append", default=[], metavar="[dual:]K,I1,I0",
                    help="a further dual-motor design (repeatable)")
-    p.add_argument("--strategy", choices=("rule", "dp"), default="rule", help="dual-motor control (default rule)")
+    p.add_argument("--strategy", choices=STRATEGIES, default="rule",
+                   help="dual-motor control, as studies.evaluate --strategy (default rule)")
     p.add_argument("--split", choices=SPLIT_METHODS, help="speed-split solver in speed coupling (default: config)")
     p.add_argument("--no-regen", action="store_true", help="no regenerative braking (friction brakes only)")
     p.add_argument("--motor-model", choices=MOTOR_MODELS, help="motor loss model (default: config)")

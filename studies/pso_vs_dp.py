@@ -18,6 +18,11 @@ optimum? (DESIGN §4.)
     pruning (:func:`solvers.dp.joint_lower_bound`); the PSO design with the rule-based controller is the
     upper bound.
 
+(d) Co-design (issue 14): the PSO of (k, i1, i0) under the best implementable policy (``[study] codesign_policy``,
+    :func:`run_codesign`) beside the rule-based one; both designs under the rule, the policy and the DP (the
+    policy's split points among the DP's states, so DP ≤ policy), which one is better under each, and the joint
+    bound (``codesign``; the per-cycle policy figures of the PSO's design are also in ``per_cycle``).
+
 results.json ``pso_vs_dp``: ``pso`` and ``grid`` (each ``k``, ``i1``, ``i0``, ``energy_kwh``),
 ``design_gap_pct``, ``rule_energy_kwh``, ``dp_energy_kwh``, ``control_gap_pct`` (sums over the cycles),
 plus ``per_cycle``, ``joint_lower_bound_kwh``, ``joint_upper_bound_kwh`` and the settings.
@@ -93,8 +98,27 @@ def build_objective(ctx: StudyContext) -> DesignObjective:
         shared["objective"] = DesignObjective(
             cycles=objective_cycles(names), vehicle=ctx.vehicle, mg1=ctx.motor("mg1"), mg2=ctx.motor("mg2"),
             strategy=ctx.strategy, soc_init=float(ctx.config.get("battery", "soc_init")),
+            trace_rule=str(ctx.config.get("study", "trace_rule")),
         )
     return shared["objective"]
+
+
+def run_paper_pso_strict(ctx: StudyContext) -> PsoResult:
+    """The paper's PSO with the strict trace rule (any interval the design cannot deliver makes it infeasible,
+    except those no design can follow), beside :func:`run_paper_pso` under ``[study] trace_rule``; the same run
+    when that rule is ``strict``. Cached per context."""
+    objective = build_objective(ctx)
+    if objective.trace_rule == "strict":
+        return run_paper_pso(ctx)
+    shared = _shared(ctx)
+    if "paper_pso_strict" not in shared:
+        s = sizes(ctx)
+        strict = DesignObjective(cycles=objective.cycles, vehicle=objective.vehicle, mg1=objective.mg1,
+                                 mg2=objective.mg2, strategy=objective.strategy, soc_init=objective.soc_init,
+                                 trace_rule="strict")
+        shared["paper_pso_strict"] = run_pso(strict, s.pop_size, s.n_gen, seed=ctx.seed,
+                                             progress=ctx.options.progress)
+    return shared["paper_pso_strict"]
 
 
 def run_paper_pso(ctx: StudyContext) -> PsoResult:
@@ -156,6 +180,7 @@ def _control_level(ctx: StudyContext, objective: DesignObjective, design: Planet
             "rule_soc_energy_kwh": float(rule.energies_kwh()[0]),
             "dp_soc_energy_kwh": float(resim.energies_kwh()[0]),
             "resim_rel_error": float(abs(resim_j[0] - dp.dc_energy_j[0]) / dp.dc_energy_j[0]),
+            "catch_up_kwh": float(objective.catch_up_kwh(cycle, rule.shortfall_w)[0]),
         }
         if run is not None:
             e = float(run.dc_energy_kwh[0])
@@ -231,8 +256,8 @@ def run_codesign(ctx: StudyContext) -> Codesign:
             shared["codesign"] = Codesign(policy, r.design, r.thresholds, r.energy_kwh, r.history, r.as_dict())
         else:
             obj = PolicyObjective(cycles=base.cycles, vehicle=base.vehicle, mg1=base.mg1, mg2=base.mg2,
-                                  strategy=base.strategy, soc_init=base.soc_init, policy=policy,
-                                  instant=build_instant_policy(ctx.config))
+                                  strategy=base.strategy, soc_init=base.soc_init, trace_rule=base.trace_rule,
+                                  policy=policy, instant=build_instant_policy(ctx.config))
             r = run_pso(obj, pop, gen, seed=ctx.seed, progress=ctx.options.progress, initial=seeds)
             summary = r.as_dict() | {"policy": policy, "seed_designs": seeds,
                                      "energy_note": "DC-bus energy incl. the DP's transition costs"}
@@ -296,7 +321,7 @@ def run(ctx: StudyContext) -> StudyResult:
     dp_total = sum(c["dp_energy_kwh"] for c in per_cycle.values())
     control_gap = 100.0 * (rule_total - dp_total) / rule_total
     joint = _joint(ctx, objective, grid.coarse.table if grid.coarse is not None else grid.table, s, costs,
-                   [design, grid.best])
+                   [design, grid.best, co.design])
     grid_dict = grid.as_dict()
     for block, d in ((pso, design), (grid_dict, grid.best)):
         block["mg1_ratio"] = float(mg1_ratio(d.k, d.i0))  # i0·(1+k), eq. (1)
@@ -350,11 +375,15 @@ def _codesign_block(co: Codesign, pso_design_: PlanetaryDesign, pso_cycles: dict
     """The rule-based PSO's design and the co-designed one under the rule, the policy and the DP (sums over the
     objective's cycles, DC-bus energy incl. transition costs), which is better under each, and the joint bound."""
     def totals(cycles: dict) -> dict:
-        return {f"{c}_energy_kwh": sum(v[f"{c}_energy_kwh"] for v in cycles.values()) for c in ("rule", "policy", "dp")}
+        out = {f"{c}_energy_kwh": sum(v[f"{c}_energy_kwh"] for v in cycles.values()) for c in ("rule", "policy", "dp")}
+        return out | {"catch_up_kwh": sum(v["catch_up_kwh"] for v in cycles.values())}
 
     designs = {"pso": {"k": pso_design_.k, "i1": pso_design_.i1, "i0": pso_design_.i0, **totals(pso_cycles)},
                "codesign": {"k": co.design.k, "i1": co.design.i1, "i0": co.design.i0, **totals(co_cycles)}}
-    better = {c: min(designs, key=lambda d: (designs[d][f"{c}_energy_kwh"], d)) for c in ("rule", "policy", "dp")}
+    # ranked by energy plus the catch-up charge of a design that lags within the trace tolerance (0 when strict)
+    order = list(designs)  # ties: the rule-based PSO's design
+    better = {c: min(designs, key=lambda d: (designs[d][f"{c}_energy_kwh"] + designs[d]["catch_up_kwh"], order.index(d)))
+              for c in ("rule", "policy", "dp")}
     changed = len(set(better.values())) > 1
     lower = joint.get("joint_lower_bound_kwh")
     note = (f"co-design under {co.policy}: k={co.design.k:.3f}, i1={co.design.i1:.3f}, i0={co.design.i0:.3f}; "

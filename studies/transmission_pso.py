@@ -6,8 +6,10 @@ set-up by default).
 
 results.json ``transmission``:
 
-* ``primary`` (the paper's 2.6, 1.9, 3.7), ``paper_optimized`` (its 2.4, 1.8, 4.1) and
-  ``optimized`` (our PSO's best), each with ``k``, ``i1``, ``i0``,
+* ``primary`` (the paper's 2.6, 1.9, 3.7), ``paper_optimized`` (its 2.4, 1.8, 4.1),
+  ``optimized`` (our PSO's best, trace following judged by ``[study] trace_rule``: the test procedure's
+  speed band, WLTP by default) and ``optimized_strict`` (the PSO with the strict rule: any interval a design
+  cannot deliver, except those no design can, makes it infeasible), each with ``k``, ``i1``, ``i0``,
   ``max_speed_kmh`` (speed coupling, both motors at maximum speed: eq. (5) / the right side of 21),
   ``max_grade_pct`` (MG1 mode at MG1's peak torque: eqs. (2) and 19) and ``nedc_energy_kwh``
   (simulated, ΔSOC × nominal pack energy);
@@ -16,13 +18,16 @@ results.json ``transmission``:
   :mod:`formulations.programs.sizing`;
 * ``constraints``: (19)-(21) per design, as the scaled ``g ≤ 0`` values and as the raw quantities;
 * ``pso``: the PSO run (:func:`studies.pso_vs_dp.run_paper_pso`: the configured cycles and swarm,
-  ``ctx.seed``; cached, so it runs once per reproduce_tables run).
+  ``ctx.seed``; cached, so it runs once per reproduce_tables run); ``pso_strict`` the strict one;
+* ``trace``: every design's trace following on the PSO's cycles (:func:`trace_report`): strict misses, the largest
+  speed deviation of the forward check and its distance below the band, strict and band feasibility.
 """
 
 from __future__ import annotations
 
 import pandas as pd
 
+from formulations.demand import wheel_demand
 from formulations.design import K_BOUNDS, PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, PlanetaryDesign
 from formulations.motor import MotorSpec
 from formulations.planetary import DualMotorPowertrain
@@ -41,10 +46,12 @@ from formulations.transmission import (
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
 from iotools.paths import paper_values
+from solvers.objective import unavoidable_miss
 from solvers.ratios import DEFAULT_CYCLES, optimise_ratios
 from solvers.simulate import simulate_dual
+from solvers.trace import judge_trace
 from studies.common import StudyContext, StudyResult, pct_diff
-from studies.pso_vs_dp import run_paper_pso
+from studies.pso_vs_dp import build_objective, run_paper_pso, run_paper_pso_strict
 
 
 def nedc_energies_kwh(ctx: StudyContext, designs: list[PlanetaryDesign]) -> list[float]:
@@ -93,8 +100,10 @@ def run(ctx: StudyContext) -> StudyResult:
     mg1, mg2, baseline = (ctx.motor_spec(w) for w in ("mg1", "mg2", "baseline"))
     t5 = paper_values()["table5"]
     pso = run_paper_pso(ctx)
+    strict = run_paper_pso_strict(ctx)
     ours = pso.design
-    designs = {"primary": PRIMARY_DESIGN, "paper_optimized": PAPER_OPTIMIZED_DESIGN, "optimized": ours}
+    designs = {"primary": PRIMARY_DESIGN, "paper_optimized": PAPER_OPTIMIZED_DESIGN, "optimized": ours,
+               "optimized_strict": strict.design}
     energies = dict(zip(designs, nedc_energies_kwh(ctx, list(designs.values())), strict=True))
     results = {name: design_row(d, vehicle, mg1, mg2, energies[name]) for name, d in designs.items()}
 
@@ -115,6 +124,8 @@ def run(ctx: StudyContext) -> StudyResult:
     results["constraints"] = {name: constraint_row(d, vehicle, mg1, mg2) for name, d in designs.items()}
     results["paper"] = {k: t5[k] for k in ("primary", "optimized", "improvement_pct")}
     results["pso"] = pso.as_dict()
+    results["pso_strict"] = strict.as_dict()
+    results["trace"] = trace_report(ctx, designs)
     results["ratios_nlp"] = ratios_nlp(ctx)
 
     battery = ctx.battery
@@ -148,6 +159,48 @@ def run(ctx: StudyContext) -> StudyResult:
     else:
         summary.append(f"ratio NLP: {nlp.get('note', 'no start converged to a feasible design')}")
     return StudyResult("transmission", results, tables, summary)
+
+
+def trace_report(ctx: StudyContext, designs: dict[str, PlanetaryDesign]) -> dict:
+    """How each design follows the PSO's cycles (rule-based control): the strict misses and the forward check
+    against the configured test procedure's band (``[study] trace_rule``).
+
+    Parameters
+    ----------
+    ctx : StudyContext
+        Vehicle, motors, strategy and the PSO's cycles.
+    designs : dict of str to PlanetaryDesign
+        The designs by name.
+
+    Returns
+    -------
+    dict
+        ``rule`` and, per design, per cycle :meth:`solvers.trace.TraceJudgement.summary` plus
+        ``excused_steps`` (intervals no design can follow), and ``feasible_strict`` / ``feasible_rule`` (over
+        all the cycles).
+    """
+    objective = build_objective(ctx)
+    rule = objective.trace_rule if objective.trace_rule != "strict" else "wltp"
+    powertrain = DualMotorPowertrain.from_designs(objective.mg1, objective.mg2, list(designs.values()))
+    out: dict = {"rule": objective.trace_rule, "band_rule_shown": rule}
+    per = {name: {"cycles": {}} for name in designs}
+    for cycle, excused in zip(objective.cycles, (unavoidable_miss(wheel_demand(c, objective.vehicle), objective.vehicle,
+                                                                  objective.mg1.spec, objective.mg2.spec)
+                                                 for c in objective.cycles), strict=True):
+        res = simulate_dual(cycle, objective.vehicle, powertrain, objective.strategy, battery=False)
+        miss = res.trace_miss_mask()
+        band = judge_trace(cycle, objective.vehicle, powertrain, miss, rule, objective.strategy)
+        strict = judge_trace(cycle, objective.vehicle, powertrain, miss, "strict", objective.strategy, excused)
+        for i, name in enumerate(designs):
+            per[name]["cycles"][cycle.name] = band.summary(i) | {
+                "excused_steps": int(excused.sum()), "ok_strict": bool(strict.ok[i]),
+                "max_shortfall_kw": float(res.shortfall_w[i][miss[i]].max() / 1e3) if miss[i].any() else 0.0}
+    for name in designs:
+        cycles = per[name]["cycles"].values()
+        per[name]["feasible_strict"] = all(c["ok_strict"] for c in cycles)
+        per[name][f"feasible_{rule}"] = all(c["ok"] for c in cycles)
+    out["designs"] = per
+    return out
 
 
 def ratios_nlp(ctx: StudyContext) -> dict:
@@ -197,6 +250,7 @@ def table5(results: dict, t5: dict, notes: dict[str, str]) -> pd.DataFrame:
     ]
     improvement_key = {"max_speed_kmh": "max_speed", "max_grade_pct": "max_grade", "nedc_energy_kwh": "nedc_energy"}
     ours_opt = results["optimized"] or {}
+    ours_strict = results.get("optimized_strict") or {}
     rows = []
     for key, item, unit in items:
         ours_p, ours_o = results["primary"][key], results["paper_optimized"][key]
@@ -207,6 +261,7 @@ def table5(results: dict, t5: dict, notes: dict[str, str]) -> pd.DataFrame:
             "paper_primary": t5["primary"][key], "ours_primary": ours_p,
             "paper_optimized": t5["optimized"][key], "ours_paper_optimized": ours_o,
             "ours_pso": ours_opt.get(key),
+            "ours_pso_strict": ours_strict.get(key),
             "paper_improvement_pct": t5["improvement_pct"].get(improvement_key.get(key, "")),
             "ours_change_pct": change,
             "note": notes.get(key, ""),

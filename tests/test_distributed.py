@@ -55,13 +55,10 @@ def external_scheduler(tmp_path_factory):
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         yield address
     finally:
-        for p in reversed(procs):
-            p.terminate()
+        for p in reversed(procs):  # the processes this fixture started; the test is over, no graceful shutdown
+            p.kill()
         for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+            p.wait(timeout=20)
 
 
 # --------------------------------------------------------------------------------------------- run_chunks

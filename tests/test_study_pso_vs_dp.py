@@ -41,6 +41,18 @@ def test_gaps_and_bounds_are_consistent(ctx_and_result):
     assert r["pso"]["feasible"] and r["quick"] is True and r["seed"] == 3
 
 
+def test_codesign_beside_the_rule_based_pso(ctx_and_result):
+    co = ctx_and_result[1].results["codesign"]
+    assert co["policy"] in ("rule", "rule-tuned", "instant") and set(co["designs"]) == {"pso", "codesign"}
+    for d in co["designs"].values():
+        assert d["dp_energy_kwh"] <= d["policy_energy_kwh"] * (1 + 1e-9)  # DP ≤ policy on the DP's grid
+        assert d["dp_energy_kwh"] <= d["rule_energy_kwh"] * (1 + 1e-12)
+    assert isinstance(co["ranking_changed"], bool) and set(co["better_design"]) == {"rule", "policy", "dp"}
+    # the co-design is seeded with the rule-based PSO's design: never worse under its policy
+    assert co["designs"]["codesign"]["policy_energy_kwh"] <= co["designs"]["pso"]["policy_energy_kwh"] * (1 + 1e-9)
+    assert {"pso_vs_dp_codesign", "codesign_convergence"} <= set(ctx_and_result[1].tables)
+
+
 def test_tables(ctx_and_result):
     tables = ctx_and_result[1].tables
     t = tables["pso_vs_dp"]

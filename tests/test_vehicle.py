@@ -3,7 +3,7 @@
 import pytest
 
 from formulations.errors import InputError
-from formulations.vehicle import Vehicle, size_battery, size_power
+from formulations.vehicle import size_battery, size_power
 from iotools.config import paper_vehicle
 
 
@@ -29,4 +29,4 @@ def test_battery_sizing_matches_paper():
 )
 def test_vehicle_rejects_bad_parameters(field, value):
     with pytest.raises(InputError, match=field):
-        Vehicle(**{field: value})
+        paper_vehicle(**{field: value})  # dataclasses.replace runs the checks again
