@@ -249,6 +249,44 @@ def bench_policies(quick: bool) -> dict[str, float | None]:
     return out
 
 
+def synthetic_gpx(path: Path, target_bytes: int) -> int:
+    """Write a GPX track of about ``target_bytes`` (1 Hz points with time, elevation and a speed extension, as
+    a phone or logger writes them); return its size in bytes."""
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             '<gpx version="1.1" creator="benchmarks/run.py" xmlns="http://www.topografix.com/GPX/1/1">',
+             "<trk><name>synthetic</name><trkseg>"]
+    point = ('<trkpt lat="{lat:.7f}" lon="{lon:.7f}"><ele>{ele:.1f}</ele><time>{t}</time>'
+             "<extensions><speed>{v:.2f}</speed></extensions></trkpt>")
+    start = np.datetime64("2024-01-01T00:00:00")
+    size, i = sum(len(x) + 1 for x in lines), 0
+    while size < target_bytes:
+        stamp = str(start + np.timedelta64(i, "s")) + "Z"
+        text = point.format(lat=48.0 + 1e-4 * i, lon=11.0 + 5e-5 * np.sin(i / 50), ele=500 + 10 * np.sin(i / 300),
+                            t=stamp, v=11.0 + np.sin(i / 40))
+        lines.append(text)
+        size += len(text) + 1
+        i += 1
+    lines.append("</trkseg></trk></gpx>")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path.stat().st_size
+
+
+def bench_gpx(quick: bool) -> dict[str, float | None]:
+    """GPX reading throughput (``iotools.gps_readers.read_gpx``: one streaming expat pass plus the time stamps),
+    MB/s of file (10^6 bytes): a synthetic 5 MiB track (``synthetic_gpx``, ~36 000 points) in a temporary
+    folder, best of 3 reads (1 with ``--quick``). ``gpx_read_points``: the points read."""
+    import tempfile
+
+    from iotools.gps_readers import read_gpx
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "synthetic.gpx"
+        size = synthetic_gpx(path, 5 * 1024 * 1024)
+        seconds = best_of(lambda: read_gpx(path), 1 if quick else 3)
+        points = read_gpx(path).n_records
+    return {"gpx_read_mb_s": size / 1e6 / seconds, "gpx_read_points": float(points)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions and smaller runs")
@@ -265,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     if args.fastsim:
         out.update(bench_fastsim(out["design_cycle_ms"], repeat))
-    for part in (bench_split, bench_pso, bench_dp, bench_grid, bench_atlas, bench_policies):
+    for part in (bench_split, bench_pso, bench_dp, bench_grid, bench_atlas, bench_policies, bench_gpx):
         out.update(part(args.quick))
     print(json.dumps({k: (round(v, 6) if isinstance(v, float) else v) for k, v in out.items()}))
     return 0

@@ -37,6 +37,9 @@ class CellData:
 MAX_N_SERIES = 1000
 MAX_PACK_VOLTAGE_V = 1500.0
 MAX_CAPACITY_AH = 10000.0
+# The nominal voltage is a rounded figure inside the pack's open-circuit range n_s·[OCV_min, OCV_max] (Table 6:
+# 360 V = 98 × 3.67 V); beyond it by more than this share it contradicts the cell count.
+NOMINAL_VOLTAGE_TOLERANCE = 0.05
 
 
 @dataclass(frozen=True)
@@ -62,10 +65,12 @@ class BatteryPack:
                     and math.isfinite(value) and 0 < value <= hi):
                 raise InputError(f"battery: {name} must be a number in (0, {hi:g}] {unit}, got {value!r}", keys=(name,))
         lo_v, hi_v = n * float(np.min(self.cell.ocv_v)), n * float(np.max(self.cell.ocv_v))
-        if not lo_v <= self.nominal_voltage_v <= hi_v:
+        tol = NOMINAL_VOLTAGE_TOLERANCE
+        if not (1 - tol) * lo_v <= self.nominal_voltage_v <= (1 + tol) * hi_v:
             raise InputError(
                 f"battery: nominal_voltage_v {self.nominal_voltage_v:g} V contradicts n_series × the {self.cell.name} "
-                f"cell's open-circuit voltage = {n} × {lo_v / n:.3f}-{hi_v / n:.3f} V = {lo_v:.0f}-{hi_v:.0f} V",
+                f"cell's open-circuit voltage = {n} × {lo_v / n:.3f}-{hi_v / n:.3f} V = {lo_v:.0f}-{hi_v:.0f} V "
+                f"(± {100 * tol:g} %)",
                 keys=("nominal_voltage_v", "n_series"),
             )
 

@@ -10,6 +10,8 @@ the preferred mode of each interval and applies feasibility and fallback itself.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +19,7 @@ import numpy as np
 from formulations.errors import InputError
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2
 
+MAX_SPLIT_POINTS = 10001  # ω_MG1 grid points: beyond this the grid split costs far more than it refines
 SPLIT_METHODS = ("grid", "casadi", "cvxpy")  # eq. (26) solvers: grid reference, CasADi/IPOPT, CVXPY/Clarabel
 
 # For each preferred mode, the order in which modes are tried (first feasible wins).
@@ -39,14 +42,24 @@ class RuleBasedStrategy:
     split_points: int = 61  # ω_MG1 grid of the grid split and of the speed-coupling capacity
 
     def __post_init__(self) -> None:
+        for name in ("mg1_max_speed_kmh", "mg2_max_speed_kmh", "hysteresis_kmh"):
+            value = getattr(self, name)
+            if not (isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+                    and math.isfinite(value)):
+                raise InputError(f"strategy: {name} must be a finite number (km/h), got {value!r}", keys=(name,))
+        if not isinstance(self.regen, (bool, np.bool_)):
+            raise InputError(f"strategy: regen must be true or false, got {self.regen!r}", keys=("regen",))
+        points = self.split_points
+        if not (isinstance(points, numbers.Integral) and not isinstance(points, (bool, np.bool_))
+                and 2 <= points <= MAX_SPLIT_POINTS):
+            raise InputError(f"strategy: split_points must be an integer in [2, {MAX_SPLIT_POINTS}], got {points!r}",
+                             keys=("split_points",))
         if not 0 < self.mg1_max_speed_kmh < self.mg2_max_speed_kmh:
             raise InputError("strategy: need 0 < mg1_max_speed_kmh < mg2_max_speed_kmh")
         if not 0 <= self.hysteresis_kmh < self.mg2_max_speed_kmh - self.mg1_max_speed_kmh:
             raise InputError("strategy: hysteresis_kmh must be ≥ 0 and smaller than the gap between thresholds")
         if self.split not in SPLIT_METHODS:
             raise InputError(f"strategy: split must be one of {', '.join(SPLIT_METHODS)}, got {self.split!r}")
-        if self.split_points < 2:
-            raise InputError("strategy: split_points must be ≥ 2")
 
     def preferred_modes(self, speed_kmh: np.ndarray) -> np.ndarray:
         """Preferred mode of each interval from its mean speed, with hysteresis (the speed rules of Fig. 4).

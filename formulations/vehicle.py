@@ -8,6 +8,7 @@ eqs. (7)–(9), the battery sizing of eq. (11), the PSO objective's eq. (18) and
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -16,6 +17,21 @@ from formulations.errors import InputError
 from formulations.units import G_M_S2, KMH_PER_MS, S_PER_H, grade_pct_to_rad, kmh_to_ms
 
 AIR_DENSITY_PAPER_KG_M3 = 2.0 * KMH_PER_MS**2 / 21.15  # ≈ 1.2255; reproduces C_D·A·u²/21.15
+
+
+# Physical ranges of the vehicle's parameters, (lo, hi, lo excluded); the config schema uses the same bounds.
+# Wide enough for any road vehicle, tight enough to catch unit slips: mass up to 60 t (the heaviest road trains;
+# a car is 1-3 t), frontal area up to 15 m² (a double-deck bus is ~10 m²), wheel radius up to 2 m, top speed up
+# to 400 km/h, a range target up to 5000 km, an auxiliary load up to 50 kW (a bus's air conditioning is ~30 kW).
+VEHICLE_RANGES: dict[str, tuple[float, float, bool]] = {
+    "mass_kg": (0.0, 60000.0, True), "frontal_area_m2": (0.0, 15.0, True), "drag_coefficient": (0.0, 2.0, True),
+    "rolling_coefficient": (0.0, 0.1, False), "wheel_radius_m": (0.0, 2.0, True),
+    "transmission_efficiency": (0.0, 1.0, True), "rotating_mass_factor": (1.0, 2.0, False),
+    "max_speed_kmh": (0.0, 400.0, True), "max_grade_pct": (0.0, 100.0, False), "grade_speed_kmh": (0.0, 200.0, True),
+    "cruise_speed_kmh": (0.0, 300.0, True), "cruise_range_km": (0.0, 5000.0, True),
+    "driven_axle_load_share": (0.0, 1.0, True), "adhesion_coefficient": (0.0, 2.0, True),
+    "auxiliary_power_w": (0.0, 50e3, False), "air_density_kg_m3": (0.0, 2.0, True), "gravity_m_s2": (0.0, 30.0, True),
+}
 
 
 @dataclass(frozen=True)
@@ -87,37 +103,20 @@ class Vehicle:
     gravity_m_s2: float = G_M_S2
 
     def __post_init__(self) -> None:
-        positive = [
-            "mass_kg", "frontal_area_m2", "drag_coefficient", "wheel_radius_m",
-            "air_density_kg_m3", "gravity_m_s2", "max_speed_kmh", "grade_speed_kmh",
-            "cruise_speed_kmh", "cruise_range_km", "adhesion_coefficient",
-        ]
-        for name in positive:
+        for name, (lo, hi, open_lo) in VEHICLE_RANGES.items():
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise InputError(f"vehicle: {name} must be a positive number, got {value!r}")
-        if not 0.0 <= self.rolling_coefficient <= 0.1:
-            raise InputError(f"vehicle: rolling_coefficient must be in [0, 0.1], got {self.rolling_coefficient!r}")
-        if not 0.0 < self.transmission_efficiency <= 1.0:
-            raise InputError(
-                f"vehicle: transmission_efficiency must be in (0, 1], got {self.transmission_efficiency!r}"
-            )
-        if not 1.0 <= self.rotating_mass_factor <= 2.0:
-            raise InputError(f"vehicle: rotating_mass_factor must be in [1, 2], got {self.rotating_mass_factor!r}")
-        if not 0.0 < self.driven_axle_load_share <= 1.0:
-            raise InputError(
-                f"vehicle: driven_axle_load_share must be in (0, 1], got {self.driven_axle_load_share!r}"
-            )
-        aux = self.auxiliary_power_w
-        if not (isinstance(aux, (int, float)) and math.isfinite(aux) and aux >= 0):
-            raise InputError(f"vehicle: auxiliary_power_w must be a number ≥ 0, got {aux!r}")
-        if not 0.0 <= self.max_grade_pct <= 100.0:
-            raise InputError(f"vehicle: max_grade_pct must be in [0, 100], got {self.max_grade_pct!r}")
+            ok = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)) and math.isfinite(value)
+            if not (ok and (value > lo if open_lo else value >= lo) and value <= hi):
+                raise InputError(f"vehicle: {name} must be a number in {'(' if open_lo else '['}{lo:g}, {hi:g}], "
+                                 f"got {value!r}", keys=(name,))
         if not self.accel_targets or not all(
-            len(pair) == 2 and all(math.isfinite(x) and x > 0 for x in pair) for pair in self.accel_targets
+            len(pair) == 2 and all(isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+                                   and math.isfinite(x) and x > 0 for x in pair)
+            for pair in self.accel_targets
         ):
             raise InputError(
-                f"vehicle: accel_targets must be one or more positive (km/h, s) pairs, got {self.accel_targets!r}"
+                f"vehicle: accel_targets must be one or more positive (km/h, s) pairs, got {self.accel_targets!r}",
+                keys=("accel_targets",),
             )
 
     @property

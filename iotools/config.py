@@ -19,16 +19,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from formulations.battery import BatteryPack
+from formulations.battery import MAX_CAPACITY_AH, MAX_N_SERIES, MAX_PACK_VOLTAGE_V, BatteryPack
 from formulations.cycle import TRACE_RULES
 from formulations.design import K_BOUNDS, PlanetaryDesign
 from formulations.errors import InputError
-from formulations.motor import MAP_SCALINGS, MotorSpec
+from formulations.motor import MAP_SCALINGS, MAX_MOTOR_POWER_W, MAX_MOTOR_SPEED_RPM, MAX_MOTOR_TORQUE_NM, MotorSpec
 from formulations.policies import POLICY_NAMES, InstantPolicy, TunedRule
-from formulations.strategy import SPLIT_METHODS, RuleBasedStrategy
+from formulations.strategy import MAX_SPLIT_POINTS, SPLIT_METHODS, RuleBasedStrategy
 from formulations.units import W_PER_KW
-from formulations.vehicle import Vehicle
+from formulations.vehicle import VEHICLE_RANGES, Vehicle
 from iotools.components import CELLS, DEFAULT_MOTOR_MODEL, MOTOR_MODELS, load_cell, make_motor
+from iotools.cycles import check_cycle_name
 from iotools.paths import DATA_DIR
 
 CONFIG_DIR = DATA_DIR / "configs"
@@ -88,14 +89,17 @@ class Key:
         return self.what or getattr(self.kind, "__name__", str(self.kind))
 
 
-def _pos(what: str = "") -> Key:
-    return Key(float, 0.0, INF, open_lo=True, what=what)
+def _pos(what: str = "", hi: float = INF) -> Key:
+    return Key(float, 0.0, hi, open_lo=True, what=what)
 
 
 _MOTOR_MODEL_CHOICES = (DEFAULT_MOTOR_MODEL, *(m for m in MOTOR_MODELS if m != DEFAULT_MOTOR_MODEL))
 _MOTOR = {
-    "rated_power_kw": _pos(), "peak_power_kw": _pos(), "rated_torque_nm": _pos(), "max_torque_nm": _pos(),
-    "rated_speed_rpm": _pos(), "max_speed_rpm": _pos(), "rotor_inertia_kg_m2": Key(float, 0.0, 10.0),
+    # physical ranges: formulations.motor (MAX_MOTOR_POWER_W, ...), argued there
+    "rated_power_kw": _pos(hi=MAX_MOTOR_POWER_W / W_PER_KW), "peak_power_kw": _pos(hi=MAX_MOTOR_POWER_W / W_PER_KW),
+    "rated_torque_nm": _pos(hi=MAX_MOTOR_TORQUE_NM), "max_torque_nm": _pos(hi=MAX_MOTOR_TORQUE_NM),
+    "rated_speed_rpm": _pos(hi=MAX_MOTOR_SPEED_RPM), "max_speed_rpm": _pos(hi=MAX_MOTOR_SPEED_RPM),
+    "rotor_inertia_kg_m2": Key(float, 0.0, 10.0),
     # optional: the motor's own loss map (iotools.motor_map), paths relative to the config file
     "map_file": Key(str, what="a map CSV path", required=False),
     "envelope_file": Key(str, what="an envelope CSV path", required=False),
@@ -103,24 +107,29 @@ _MOTOR = {
 }
 SCHEMA: dict[str, dict[str, Key]] = {
     "vehicle": {
-        "mass_kg": _pos(), "frontal_area_m2": _pos(), "drag_coefficient": Key(float, 0.0, 2.0, True),
+        # physical ranges: formulations.vehicle.VEHICLE_RANGES, argued there
+        "mass_kg": _pos(hi=VEHICLE_RANGES["mass_kg"][1]),
+        "frontal_area_m2": _pos(hi=VEHICLE_RANGES["frontal_area_m2"][1]),
+        "drag_coefficient": Key(float, 0.0, 2.0, True),
         "rolling_coefficient": Key(float, 0.0, 0.1), "wheel_radius_m": Key(float, 0.0, 2.0, True),
         "transmission_efficiency": Key(float, 0.0, 1.0, True), "rotating_mass_factor": Key(float, 1.0, 2.0),
         "max_speed_kmh": Key(float, 0.0, 400.0, True), "accel_targets": Key(list, what="a list of [km/h, s] pairs"),
         "max_grade_pct": Key(float, 0.0, 100.0), "grade_speed_kmh": Key(float, 0.0, 200.0, True),
-        "cruise_speed_kmh": Key(float, 0.0, 300.0, True), "cruise_range_km": _pos(),
+        "cruise_speed_kmh": Key(float, 0.0, 300.0, True),
+        "cruise_range_km": _pos(hi=VEHICLE_RANGES["cruise_range_km"][1]),
         "driven_axle_load_share": Key(float, 0.0, 1.0, True), "adhesion_coefficient": Key(float, 0.0, 2.0, True),
         "auxiliary_power_kw": Key(float, 0.0, 50.0),
     },
     "motors": {"model": Key(str, choices=_MOTOR_MODEL_CHOICES), "loss_scale": Key(float, 0.0, 100.0)},
     "motors.mg1": _MOTOR, "motors.mg2": _MOTOR, "motors.baseline": _MOTOR,
     "battery": {
-        "cell": Key(str, choices=tuple(CELLS)), "n_series": Key(int, 1, 1000),
-        "capacity_ah": _pos(), "nominal_voltage_v": _pos(), "soc_init": Key(float, 0.0, 1.0, True),
+        "cell": Key(str, choices=tuple(CELLS)), "n_series": Key(int, 1, MAX_N_SERIES),  # ranges: formulations.battery
+        "capacity_ah": _pos(hi=MAX_CAPACITY_AH), "nominal_voltage_v": _pos(hi=MAX_PACK_VOLTAGE_V),
+        "soc_init": Key(float, 0.0, 1.0, True),
     },
     "strategy": {
         "mg1_max_speed_kmh": _pos(), "mg2_max_speed_kmh": _pos(), "hysteresis_kmh": Key(float, 0.0, 50.0),
-        "regen": Key(bool), "split": Key(str, choices=SPLIT_METHODS), "split_points": Key(int, 2, 10001),
+        "regen": Key(bool), "split": Key(str, choices=SPLIT_METHODS), "split_points": Key(int, 2, MAX_SPLIT_POINTS),
     },
     # the implementable policies of formulations.policies: the threshold-free one, and the rule tuned for a design
     "strategy.instant": {"shift_penalty_j": Key(float, 0.0, 1e7), "stored_energy_value": Key(float, 0.0, 10.0)},
@@ -184,9 +193,14 @@ def _check(section: str, key: str, value: Any, source: str) -> Any:
         for p in value
     )):
         raise InputError(f"{where}: must be a list of [speed_kmh, time_s] pairs of positive numbers, got {value!r}")
-    if key in ("objective_cycles", "tuning_cycles", "heldout_cycles") and not (
-            value and all(isinstance(x, str) and x for x in value)):
-        raise InputError(f"{where}: must be a non-empty list of cycle names or CSV paths, got {value!r}")
+    if key in ("objective_cycles", "tuning_cycles", "heldout_cycles"):
+        if not (value and all(isinstance(x, str) and x for x in value)):
+            raise InputError(f"{where}: must be a non-empty list of cycle names or CSV paths, got {value!r}")
+        for i, name in enumerate(value):  # found now, not after minutes of work that need the cycle
+            try:
+                check_cycle_name(name)
+            except InputError as exc:
+                raise InputError(f"{where}: entry {i + 1}: {exc}") from None
     if section == "strategy.tuned" and key == "design" and not (value == [] or (len(value) == 3 and all(
             isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0 for x in value))):
         raise InputError(f"{where}: must be [] (not tuned) or [k, i1, i0] of positive numbers, got {value!r}")
@@ -221,6 +235,10 @@ def read_toml(path: Path) -> dict:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a UTF-8 text file") from None
+    except RecursionError:
+        raise InputError(f"{path}: not a config file (TOML nested too deeply to read)") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or type(exc).__name__})") from None
 
 
 @dataclass(frozen=True)
@@ -346,6 +364,9 @@ def load_config(files: list[str | Path] | tuple = (), overrides: list[str] | tup
         for section, items in _flatten(read_toml(path), str(path)).items():
             merged.setdefault(section, {}).update(items)
     for text in overrides:
+        if any(ord(c) < 32 or ord(c) == 127 for c in text):
+            raise InputError(f"--set {text!r}: a control character (e.g. a newline) in the override; give one "
+                             "section.key=value per --set")
         name, sep, raw = text.partition("=")
         section, dot, key = name.strip().rpartition(".")
         if not sep or not dot:
@@ -354,6 +375,8 @@ def load_config(files: list[str | Path] | tuple = (), overrides: list[str] | tup
             value = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:
             value = raw.strip()  # a bare string such as param-pm25
+        except RecursionError:
+            raise InputError(f"--set {name.strip()}: value nested too deeply to read") from None
         merged.setdefault(section, {})[key] = (value, f"--set {name.strip()}")
     values: dict[str, dict[str, Any]] = {}
     sources: dict[str, dict[str, str]] = {}
@@ -606,13 +629,23 @@ def build_design(cfg: Config) -> PlanetaryDesign:
     return _built(lambda: PlanetaryDesign(d["k"], d["i1"], d["i0"]), cfg, "design")
 
 
+# Field names of the built objects (SI units) -> the config keys they come from, where the two differ.
+_FIELD_KEYS = {"rated_power_w": "rated_power_kw", "peak_power_w": "peak_power_kw",
+               "auxiliary_power_w": "auxiliary_power_kw"}
+
+
 def _built(make, cfg: Config, section: str):
-    """Build an object; a consistency error (e.g. peak < rated) names the files of the section."""
+    """Build an object; a consistency or range error (e.g. rated power vs rated torque × speed) names the keys it
+    is about with their values and the files that set them (else every file of the section)."""
     try:
         return make()
     except InputError as exc:
-        files = sorted(set(cfg.sources.get(section, {}).values()))
-        raise InputError(f"{', '.join(files)}: [{section}] {exc}") from None
+        values, sources = cfg.values.get(section, {}), cfg.sources.get(section, {})
+        keys = [k for k in (_FIELD_KEYS.get(f, f) for f in exc.keys) if k in values]
+        files = sorted({sources[k] for k in keys if k in sources}) or sorted(set(sources.values()))
+        named = "".join(f"{k} = {values[k]!r}, " for k in keys)
+        raise InputError(f"{', '.join(files)}: [{section}] {named.removesuffix(', ')}{': ' if named else ''}{exc}",
+                         keys=exc.keys) from None
 
 
 # ----------------------------------------------------------------------------- the shipped set-up

@@ -66,6 +66,9 @@ def _strict_rows(path: Path, reader) -> tuple[list[str] | None, list[list[str]]]
         if header is not None and next(reader, None) is not None:
             raise InputError(f"{path}: line 1: blank header (expected column names)")
         return None, []
+    if reader.line_num != 1:
+        raise InputError(f"{path}: line 1: a quoted column name spans lines 1-{reader.line_num} (not a log or cycle "
+                         "table)")
     names = [c.strip() or f"Unnamed: {j}" for j, c in enumerate(header)]
     seen: dict[str, int] = {}
     for j, c in enumerate(header):
@@ -90,3 +93,24 @@ def _strict_rows(path: Path, reader) -> tuple[list[str] | None, list[list[str]]]
             raise InputError(f"{path}: line {line}: {len(row)} field(s), but the header (line 1) has {n} "
                              f"column(s): a ragged row ({', '.join(names)})")
     return names, rows
+
+
+def read_csv_header(path: Path) -> list[str]:
+    """The column names of a CSV file's first line, stripped and lower-cased (cheap: one line is read).
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+
+    Returns
+    -------
+    list of str
+        The names (a byte-order mark is dropped); empty if the file cannot be read or is empty.
+    """
+    try:
+        with Path(path).open(encoding="utf-8-sig", errors="replace", newline="") as fh:
+            line = fh.readline(MAX_FIELD_CHARS)
+    except OSError:
+        return []
+    return [c.strip().lower() for c in next(csv.reader([line]), [])]

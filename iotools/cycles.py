@@ -13,7 +13,7 @@ import pandas as pd
 from formulations.cycle import DriveCycle, validate_trace
 from formulations.errors import InputError
 from iotools import real_road
-from iotools.csv_table import read_csv_strings
+from iotools.csv_table import read_csv_header, read_csv_strings
 from iotools.gps_readers import numeric_time_s
 from iotools.log_pipeline import log_to_cycle
 from iotools.paths import CYCLES_DIR
@@ -92,6 +92,38 @@ def cycle_path(name: str) -> Path:
     return CYCLES_DIR / key
 
 
+# The paper's cycle names that are not public and stand for a real-road trace (solvers.objective.CYCLE_STAND_INS
+# resolves them; data/configs/study.toml does the same).
+PAPER_CYCLE_STAND_INS = {"China_CITY": "Zibo_urban"}
+
+
+def check_cycle_name(name: str) -> None:
+    """Check, without reading it, that a cycle name or path can be loaded by :func:`load_cycle`.
+
+    Cheap (no file is parsed): used to find a bad name in a configuration before any work starts.
+
+    Parameters
+    ----------
+    name : str
+        A shipped cycle name, a real-road stand-in, one of :data:`PAPER_CYCLE_STAND_INS`, or a file path
+        (relative to the working directory).
+
+    Raises
+    ------
+    InputError
+        If the name is none of those, or names a file that does not exist or is not a regular file.
+    """
+    text = str(name)
+    path = Path(text)
+    if path.suffix.lower() in LOG_SUFFIXES or path.exists():
+        if not path.is_file():
+            raise InputError(f"{path}: cycle file not found" if not path.exists() else f"{path}: not a regular file")
+        return
+    if text in PAPER_CYCLE_STAND_INS or real_road.is_real_road_name(text):
+        return
+    cycle_path(text)
+
+
 def load_cycle(name_or_path: str | Path, name: str | None = None) -> DriveCycle:
     """Load a validated drive cycle from a name or a file.
 
@@ -137,8 +169,7 @@ def _is_position_log(path: Path) -> bool:
         return True
     if path.suffix.lower() != ".csv" or not path.is_file():
         return False
-    with path.open(encoding="utf-8", errors="replace") as fh:
-        header = {c.strip().lower() for c in fh.readline().split(",")}
+    header = set(read_csv_header(path))  # unreadable: not a log here, read_cycle_csv says why
     return not set(REQUIRED_COLUMNS) <= header and bool(header & {"lat", "latitude", "lon", "longitude", "lng"})
 
 

@@ -282,8 +282,12 @@ def _iso_stamps(path: Path, raw: list[str], where: tuple[str, ...], label: str, 
     if parsed.isna().any():
         i = int(np.argmax(parsed.isna().to_numpy()))
         raise InputError(f"{path}: {where[i]}, {label}: unparseable time stamp {raw[i]!r}")
-    epoch = pd.Timestamp(0, tz="UTC") if parsed.dt.tz is not None else pd.Timestamp(0)
-    return (parsed - epoch).dt.total_seconds().to_numpy(dtype=float)
+    try:  # at microseconds (±290 000 years), not pandas' nanoseconds (1677-2262)
+        naive = parsed.dt.tz_convert("UTC").dt.tz_localize(None) if parsed.dt.tz is not None else parsed
+        micro = naive.to_numpy().astype("datetime64[us]")
+    except (ValueError, OverflowError):
+        raise InputError(f"{path}: {label}: time stamps out of range (e.g. {raw[0]!r})") from None
+    return (micro - np.datetime64(0, "us")).astype(np.int64) / 1e6
 
 
 _ISO_RE = re.compile(r"^\d{4}-\d{2}-\d{2}([T ]\d{2}:\d{2}(:\d{2}(\.\d+)?)?)?(Z|[+-]\d\d:?\d\d)?$", re.IGNORECASE)
@@ -357,7 +361,7 @@ def read_barefoot_json(path: str | Path) -> LogRecords:
 
 def _json_times(path: Path, times: list, where: tuple[str, ...]) -> tuple[np.ndarray, dict]:
     """The ``time`` of every record: all ISO 8601 strings (:func:`_iso_stamps`, UTC when zone-less) or all
-    numbers (:func:`_numeric_time_s`, the unit read from their size), never a mix."""
+    numbers (:func:`numeric_time_s`, the unit read from their size), never a mix."""
     label = "key 'time'"
     if not times:
         return np.empty(0), {}

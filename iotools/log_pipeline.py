@@ -41,6 +41,9 @@ MAX_SMOOTH_S = 600.0
 # above max_jump_speed_kmh) is refused: the repair is for occasional outages and gaps, and dropping the distance
 # of most steps would leave a cycle near standstill (a steady 288 km/h track became an all-zero cycle).
 MAX_JUMP_STEP_SHARE = 0.25
+# The longest log turned into one 1 Hz cycle, s: 31 days is 2.7 million samples (~21 MB per array); a longer span
+# is a wrong time stamp or unit (a year 0000 record asked for a 1.8 TiB grid), or several drives that belong apart.
+MAX_LOG_DURATION_S = 31 * 86400.0
 
 
 def haversine_m(lat1_deg, lon1_deg, lat2_deg, lon2_deg) -> np.ndarray:
@@ -266,7 +269,12 @@ def dehold(
     return out, int((~knots).sum())
 
 
-def _grid(time_s: np.ndarray) -> np.ndarray:
+def _grid(time_s: np.ndarray, records: LogRecords) -> np.ndarray:
+    """The 1 s grid from 0 to the last record; a log longer than :data:`MAX_LOG_DURATION_S` is refused."""
+    if time_s[-1] > MAX_LOG_DURATION_S:
+        raise InputError(f"{records.source}: the log spans {time_s[-1]:.4g} s ({time_s[-1] / 86400:.4g} days) from "
+                         f"{records.where[0]} to {records.where[-1]}, more than {MAX_LOG_DURATION_S / 86400:g} days: "
+                         "a wrong time stamp or time unit, or several drives to split")
     return np.arange(0.0, math.floor(time_s[-1] + 1e-9) + 1.0)
 
 
@@ -396,7 +404,7 @@ def cycle_from_fixes(
     steps_k = haversine_m(latk[:-1], lonk[:-1], latk[1:], lonk[1:])
     steps_k[rep.restart[rep.keep][1:]] = 0.0
     dist_k = np.concatenate([[0.0], np.cumsum(steps_k)])
-    grid = _grid(tk)  # ends at the last kept fix: trailing held fixes carry no information
+    grid = _grid(tk, records)  # ends at the last kept fix: trailing held fixes carry no information
     dist = np.interp(grid, tk, dist_k)
     v_raw_kmh = ms_to_kmh(np.gradient(dist))
     v_kmh = np.maximum(moving_average(v_raw_kmh, smooth_s), 0.0)
@@ -489,7 +497,7 @@ def cycle_from_speed_log(
     if t[-1] < 1.0:
         raise InputError(f"{records.source}: the log spans less than 1 s")
     v_dh, replaced = dehold(t, v_log, stop_speed_kmh=stop_speed_kmh) if dehold_runs else (v_log, 0)
-    grid = _grid(t)
+    grid = _grid(t, records)
     v_grid = np.interp(grid, t, v_dh)
     v_kmh = np.maximum(moving_average(v_grid, smooth_s), 0.0)
     _check_processed(records, grid, v_kmh, smooth_s, t)

@@ -8,6 +8,7 @@ A study is a module with ``run(ctx: StudyContext) -> StudyResult``; it assembles
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 import traceback
@@ -152,22 +153,75 @@ def pct_diff(ours: float | None, paper: float | None) -> float | None:
     return 100.0 * (ours - paper) / paper
 
 
+def one_line(text: object) -> str:
+    """Show a message on one terminal line: control characters (newlines, ANSI escapes, ...) escaped.
+
+    Parameters
+    ----------
+    text : object
+        The message (e.g. an error naming a file whose name holds a newline or an escape sequence).
+
+    Returns
+    -------
+    str
+        ``str(text)`` with every non-printable character written as its Python escape (``\\n``, ``\\x1b``).
+    """
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in str(text))
+
+
 def run_cli(main: Callable[[list[str] | None], int], argv: list[str] | None = None) -> None:
     """Run a command-line ``main``: bad input exits 2 with one line (a traceback only with
-    ``--debug``)."""
+    ``--debug``).
+
+    Bad input is an :class:`InputError`, an unreadable or unwritable file (an ``OSError`` naming it, e.g. a
+    ``PermissionError``), a PSO that finds no feasible design (``solvers.pso.PsoFailure``) and a command-line
+    usage error (one line with the pointer to ``--help``, not the whole usage block). Messages are printed
+    through :func:`one_line`.
+    """
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args
-    try:
-        code = main(args)
-    except InputError as exc:
+
+    def fail(message: str) -> None:
         if debug:
             traceback.print_exc()
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {one_line(message)}", file=sys.stderr)
         sys.exit(2)
+
+    try:
+        with _one_line_usage_errors():
+            code = main(args)
+    except InputError as exc:
+        fail(str(exc))
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         sys.exit(130)
+    except OSError as exc:
+        if exc.filename is None:
+            raise
+        fail(f"{exc.filename}: {exc.strerror or type(exc).__name__}")
+    except Exception as exc:
+        # solvers.pso is imported only by the commands that run a PSO: if it is not loaded, this is no PsoFailure
+        pso = sys.modules.get("solvers.pso")
+        if pso is None or not isinstance(exc, pso.PsoFailure):
+            raise
+        fail(f"{exc}: no design in the search box meets the constraints (19)-(21) and the trace for this "
+             "configuration (vehicle, motors, cycles); check them or widen the box")
     sys.exit(code or 0)
+
+
+@contextlib.contextmanager
+def _one_line_usage_errors():
+    """While a command runs: an argparse usage error is one line (the error and where to find the usage)."""
+    original = argparse.ArgumentParser.error
+
+    def error(parser: argparse.ArgumentParser, message: str):
+        parser.exit(2, f"error: {one_line(parser.prog)}: {one_line(message)} (usage: {parser.prog} --help)\n")
+
+    argparse.ArgumentParser.error = error
+    try:
+        yield
+    finally:
+        argparse.ArgumentParser.error = original
 
 
 def add_config_flags(parser: argparse.ArgumentParser) -> None:

@@ -4,14 +4,14 @@ Writes ``time_s,speed_kmh`` (1 Hz, time from 0) that :func:`formulations.cycle.l
 pipeline of :mod:`iotools.log_pipeline` (haversine distance, held-fix/outage repair, or de-hold of a logged speed;
 centred moving average; the unchanged cycle validator). Prints one summary line. Bad input exits 2 with a
 one-line error (a traceback only with ``--debug``); no partial output is left behind: the cycle is written to a
-temporary file in the output folder, checked with ``load_cycle`` and then renamed.
+temporary file in the output folder, checked with ``load_cycle`` and then renamed (:mod:`iotools.writers`: never
+over the log itself, a device or a non-regular file; an existing output keeps its permissions).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
+import math
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +19,8 @@ import numpy as np
 from formulations.cycle import DriveCycle
 from formulations.errors import InputError
 from iotools.cycles import load_cycle
-from iotools.log_pipeline import DEFAULT_MAX_JUMP_SPEED_KMH, DEFAULT_SMOOTH_S, log_to_cycle
+from iotools.log_pipeline import DEFAULT_MAX_JUMP_SPEED_KMH, DEFAULT_SMOOTH_S, MAX_SMOOTH_S, log_to_cycle
+from iotools.writers import check_output_path, write_text_atomic
 from studies.common import add_debug_flag, run_cli
 
 
@@ -31,12 +32,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("log", type=Path, help="the log: .gpx, .csv or .json")
     parser.add_argument("--out", type=Path, required=True, help="the cycle CSV to write")
+    add_processing_flags(parser)
+    parser.add_argument("--name", help="cycle name in the summary (default: the log's stem)")
+    add_debug_flag(parser)
+    return parser
+
+
+def add_processing_flags(parser: argparse.ArgumentParser) -> None:
+    """The log-processing options of :func:`iotools.log_pipeline.log_to_cycle` (shared with ``log_stats``).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        Gets ``--smooth-s`` (s), ``--use``, ``--speed-column``, ``--stop-speed-kmh`` (km/h),
+        ``--max-jump-speed-kmh`` (km/h) and ``--no-dehold``.
+    """
     parser.add_argument(
         "--smooth-s",
         type=float,
         default=DEFAULT_SMOOTH_S,
         metavar="N",
-        help=f"centred moving-average window in samples at 1 Hz (odd; 0 or 1 = off; default {DEFAULT_SMOOTH_S})",
+        help=f"centred moving-average window in samples at 1 Hz (odd; 0 or 1 = off; at most {MAX_SMOOTH_S:g}; "
+        f"default {DEFAULT_SMOOTH_S})",
     )
     parser.add_argument(
         "--use",
@@ -59,37 +76,82 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"gps: apparent speeds above this are jumps/outages (default {DEFAULT_MAX_JUMP_SPEED_KMH:g})",
     )
     parser.add_argument("--no-dehold", action="store_true", help="speed: keep sample-and-hold runs as logged")
-    parser.add_argument("--name", help="cycle name in the summary (default: the log's stem)")
-    add_debug_flag(parser)
-    return parser
 
 
-def write_cycle_csv(cycle: DriveCycle, out: Path) -> DriveCycle:
-    """Write ``time_s,speed_kmh`` atomically (temporary file in the same folder, checked, then renamed); return
-    the cycle as read back by ``load_cycle``."""
-    folder = out.parent if str(out.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"{out}: output folder {folder} does not exist")
-    if out.is_dir():
-        raise InputError(f"{out}: is a folder, expected a CSV file name")
+def check_processing_args(args: argparse.Namespace) -> None:
+    """Refuse out-of-range processing options before any file is read.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options of :func:`add_processing_flags`.
+
+    Raises
+    ------
+    InputError
+        ``--smooth-s`` outside [0, :data:`~iotools.log_pipeline.MAX_SMOOTH_S`] s, ``--stop-speed-kmh`` negative or
+        not finite, ``--max-jump-speed-kmh`` not above the stop speed (or NaN).
+    """
+    if not 0 <= args.smooth_s <= MAX_SMOOTH_S:
+        raise InputError(f"--smooth-s: must be a number in [0, {MAX_SMOOTH_S:g}] s (samples at 1 Hz), "
+                         f"got {args.smooth_s!r}")
+    stop = args.stop_speed_kmh
+    if stop is not None and not (math.isfinite(stop) and stop >= 0):
+        raise InputError(f"--stop-speed-kmh: must be a finite number ≥ 0 km/h, got {stop!r}")
+    if not args.max_jump_speed_kmh > (stop or 0.0):
+        raise InputError(f"--max-jump-speed-kmh: must be a number above the stop speed ({stop or 0:g} km/h), "
+                         f"got {args.max_jump_speed_kmh!r}")
+
+
+def processing_kwargs(args: argparse.Namespace) -> dict:
+    """The keyword arguments of :func:`iotools.log_pipeline.log_to_cycle` from the options.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options of :func:`add_processing_flags`.
+
+    Returns
+    -------
+    dict
+        ``use``, ``smooth_s`` (s), ``stop_speed_kmh``, ``max_jump_speed_kmh`` (km/h), ``dehold_runs`` and
+        ``speed_column``.
+    """
+    return {"use": args.use, "smooth_s": args.smooth_s, "stop_speed_kmh": args.stop_speed_kmh,
+            "max_jump_speed_kmh": args.max_jump_speed_kmh, "dehold_runs": not args.no_dehold,
+            "speed_column": args.speed_column}
+
+
+def write_cycle_csv(cycle: DriveCycle, out: Path, inputs: tuple[Path, ...] = ()) -> DriveCycle:
+    """Write a cycle as ``time_s,speed_kmh`` CSV, whole or not at all.
+
+    Through :func:`iotools.writers.write_text_atomic`: never over an input, a device or a non-regular file; a
+    temporary file in the same folder is read back by ``load_cycle`` (the written values pass the validator) and
+    then replaces ``out``, which keeps its permissions if it existed.
+
+    Parameters
+    ----------
+    cycle : DriveCycle
+        The 1 Hz cycle (time in s, speed in km/h).
+    out : Path
+        The CSV file to write.
+    inputs : tuple of Path
+        The files read (the log): ``out`` must not be one of them.
+
+    Returns
+    -------
+    DriveCycle
+        The cycle as read back from the written file (time in s from 0, speed in km/h rounded to 0.001).
+
+    Raises
+    ------
+    InputError
+        If ``out`` is refused or cannot be written, or the written file fails the cycle validator.
+    """
     t = cycle.time_s - cycle.time_s[0]
     speed = np.round(cycle.speed_kmh, 3)
     lines = ["time_s,speed_kmh"] + [f"{ti:.0f},{vi:.3f}" for ti, vi in zip(t, speed, strict=True)]
-    try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=folder)
-    except OSError as exc:
-        raise InputError(f"{out}: cannot write in {folder} ({exc.strerror})") from None
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write("\n".join(lines) + "\n")
-        written = load_cycle(tmp, name=cycle.name)  # the written values pass the validator
-        os.replace(tmp, out)
-    except OSError as exc:
-        raise InputError(f"{out}: cannot write ({exc.strerror})") from None
-    finally:
-        tmp.unlink(missing_ok=True)
-    return written
+    return write_text_atomic(out, "\n".join(lines) + "\n", inputs, check=lambda tmp: load_cycle(tmp, name=cycle.name))
 
 
 def summary_line(cycle: DriveCycle, out: Path) -> str:
@@ -106,6 +168,9 @@ def summary_line(cycle: DriveCycle, out: Path) -> str:
     dropped = m.get("dropped_date_glitch_rows", 0) + m.get("dropped_duplicate_records", 0)
     if dropped:
         repairs += f", {dropped} bad row(s) dropped"
+    unit = m.get("time_unit", "")
+    if unit.startswith(("epoch", "milliseconds")):
+        repairs += f"; time stamps read as {unit}"
     return (
         f"{cycle.name}: {what} -> {cycle.n_samples} s at 1 Hz, {cycle.duration_s:.0f} s, "
         f"{cycle.distance_km:.3f} km (before processing {m['distance_before_m'] / 1e3:.3f} km, "
@@ -116,17 +181,10 @@ def summary_line(cycle: DriveCycle, out: Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    cycle = log_to_cycle(
-        args.log,
-        use=args.use,
-        name=args.name,
-        smooth_s=args.smooth_s,
-        stop_speed_kmh=args.stop_speed_kmh,
-        max_jump_speed_kmh=args.max_jump_speed_kmh,
-        dehold_runs=not args.no_dehold,
-        speed_column=args.speed_column,
-    )
-    written = write_cycle_csv(cycle, args.out)
+    check_processing_args(args)
+    check_output_path(args.out, [args.log])  # before any work: never over the log, a device or a folder
+    cycle = log_to_cycle(args.log, name=args.name, **processing_kwargs(args))
+    written = write_cycle_csv(cycle, args.out, (args.log,))
     meta = dict(cycle.meta)
     print(summary_line(DriveCycle(cycle.name, written.time_s, written.speed_kmh, meta=meta), args.out))
     return 0

@@ -382,8 +382,8 @@ def _codesign_block(co: Codesign, pso_design_: PlanetaryDesign, pso_cycles: dict
                "codesign": {"k": co.design.k, "i1": co.design.i1, "i0": co.design.i0, **totals(co_cycles)}}
     # ranked by energy plus the catch-up charge of a design that lags within the trace tolerance (0 when strict)
     order = list(designs)  # ties: the rule-based PSO's design
-    better = {c: min(designs, key=lambda d: (designs[d][f"{c}_energy_kwh"] + designs[d]["catch_up_kwh"], order.index(d)))
-              for c in ("rule", "policy", "dp")}
+    better = {c: min(designs, key=lambda d, c=c: (designs[d][f"{c}_energy_kwh"] + designs[d]["catch_up_kwh"],
+                                                   order.index(d))) for c in ("rule", "policy", "dp")}
     changed = len(set(better.values())) > 1
     lower = joint.get("joint_lower_bound_kwh")
     note = (f"co-design under {co.policy}: k={co.design.k:.3f}, i1={co.design.i1:.3f}, i0={co.design.i0:.3f}; "

@@ -56,7 +56,7 @@ def test_user_file_and_set_override_in_order(tmp_path):
 @pytest.mark.parametrize(
     "text, pattern",
     [
-        ("[vehicle]\nmass_kg = -1\n", r"car\.toml: \[vehicle\] mass_kg: must be a number in \(0, inf\), got -1"),
+        ("[vehicle]\nmass_kg = -1\n", r"car\.toml: \[vehicle\] mass_kg: must be a number in \(0, 60000\], got -1"),
         ("[vehicle]\nmass = 1\n", r"car\.toml: \[vehicle\] unknown key 'mass'; known: .*mass_kg"),
         ("[vehicles]\nmass_kg = 1\n", r"car\.toml: unknown section \[vehicles\]"),
         ("[vehicle]\nmass_kg = 'heavy'\n", r"\[vehicle\] mass_kg: must be a number"),
@@ -68,7 +68,8 @@ def test_user_file_and_set_override_in_order(tmp_path):
         ("[battery]\nsoc_init = 1.5\n", r"\[battery\] soc_init: must be a number in \(0, 1\]"),
         ("mass_kg = 1\n", r"key 'mass_kg' must be inside a section"),
         ("[vehicle\n", r"car\.toml: not valid TOML"),
-        ("[motors.mg1]\npeak_power_kw = 10\n", r"\[motors\.mg1\] motor MG1: peak power/torque must be ≥ rated"),
+        ("[motors.mg1]\npeak_power_kw = 10\n",
+         r"\[motors\.mg1\] peak_power_kw = 10\.0, rated_power_kw = 15\.0: motor MG1: peak power/torque must be ≥"),
     ],
 )
 def test_bad_config_names_file_key_and_range(tmp_path, text, pattern):

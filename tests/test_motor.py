@@ -65,9 +65,10 @@ def test_spec_rejects_bad_values(changes, reason):
 
 def test_spec_max_speed_must_strictly_exceed_corner():
     corner_rpm = 30e3 / 145.0 / RPM
-    with pytest.raises(InputError):  # "must exceed": equality is rejected
-        _spec(max_speed_rpm=corner_rpm)
-    assert _spec(max_speed_rpm=corner_rpm * (1 + 1e-9)).max_speed_rpm > corner_rpm  # just above is fine
+    rated = {"rated_speed_rpm": 1900.0, "rated_power_w": 14e3}  # a rated point below the maximum speed
+    with pytest.raises(InputError, match="corner speed"):  # "must exceed": equality is rejected
+        _spec(max_speed_rpm=corner_rpm, **rated)
+    assert _spec(max_speed_rpm=corner_rpm * (1 + 1e-9), **rated).max_speed_rpm > corner_rpm  # just above is fine
 
 
 def test_corner_and_max_speed_closed_form():

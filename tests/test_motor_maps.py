@@ -235,7 +235,7 @@ def test_linear_scaling_is_advisors_rule_at_every_node(tmp_path):
     assert on.sum() > 100
     np.testing.assert_allclose(motor.loss_w(w[on], t[on]), s_w * s_t * nodes.loss_w.to_numpy()[on], rtol=1e-9)
     # as given (scaling "none") for the map's own motor: the nodes themselves
-    own = make_motor(MotorSpec("own", 10e3, peak_p, 50.0, peak_t, 1000.0, 6000.0), map_file=path)
+    own = make_motor(MotorSpec("own", 10e3, peak_p, 50.0, peak_t, 1910.0, 6000.0), map_file=path)
     w0, t0 = nodes.speed_rpm.to_numpy() * RPM, nodes.torque_nm.to_numpy()
     np.testing.assert_allclose(own.loss_w(w0, t0), nodes.loss_w.to_numpy(), rtol=1e-9)
 
@@ -312,7 +312,8 @@ def test_each_new_donor_builds_and_is_sane_at_the_rated_point(spec, donor, famil
     assert np.all(np.isfinite(far)) and np.all(far >= 0)
 
 
-EPA150 = MotorSpec("EDU", 75e3, 150e3, 150.0, 311.9, 4000.0, 15000.0)  # the EDU's own ratings (scale factors 1)
+# the EDU's own ratings (scale factors 1); rated torque = 75 kW at 4000 rpm (P = T·ω)
+EPA150 = MotorSpec("EDU", 75e3, 150e3, 179.0, 311.9, 4000.0, 15000.0)
 
 
 def test_map_epa150_reproduces_the_files_nodes_and_the_published_part_load_figures():

@@ -107,12 +107,15 @@ def _tables() -> dict[str, pd.DataFrame]:
                            "label": ["front", "front", "front", "paper optimised"]})
     forward = pd.DataFrame({"time_s": np.arange(0.0, 30.0, 0.5), "speed_target_kmh": np.linspace(0, 50, 60),
                             "speed_actual_kmh": np.linspace(0, 50, 60) - 0.1})
+    timeline = pd.DataFrame({"t_s": time, "speed_kmh": speed_kmh,
+                             "mode_policy": np.where(speed_kmh < 30, "mg1", "dual"),
+                             "mode_dp": np.where(speed_kmh < 25, "mg1", np.where(speed_kmh < 40, "mg2", "dual"))})
     return {
         "table1_vehicle": table1, "table3_cycle_stats": table3, "table7_energy": table7,
         "zz_unknown_study": unknown, "fig3_efficiency_maps": pd.concat(maps, ignore_index=True),
         "fig3_envelopes": pd.concat(envelopes, ignore_index=True), "fig6_udds": fig6,
         "fig7_8_operating_points": points, "fig9_soc_5udds": soc, "pso_convergence": conv, "pareto": pareto,
-        "forward_udds": forward,
+        "forward_udds": forward, "controller_timeline_udds": timeline,
     }
 
 
