@@ -23,7 +23,7 @@ from formulations.strategy import RuleBasedStrategy  # noqa: E402
 from iotools.components import make_motor  # noqa: E402
 from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle  # noqa: E402
 from iotools.cycles import load_cycle  # noqa: E402
-from solvers.dp import TransitionCosts, trajectory_transitions  # noqa: E402
+from solvers.dp_costs import TransitionCosts, trajectory_transitions  # noqa: E402
 from solvers.objective import objective_cycles  # noqa: E402
 from solvers.policies import instant_states, mode_table, path_costs, tune_rule  # noqa: E402
 from solvers.simulate import simulate_dual  # noqa: E402
@@ -116,7 +116,9 @@ def bench_dp(quick: bool) -> dict[str, float | None]:
     parts separately: the states' operating points and costs, and the recursion over time."""
     from formulations.design import PAPER_OPTIMIZED_DESIGN as d
     from formulations.strategy import RuleBasedStrategy
-    from solvers.dp import TransitionCosts, _recursion, dp_states, solve_dp
+    from solvers.dp import _recursion, solve_dp
+    from solvers.dp_costs import TransitionCosts
+    from solvers.dp_states import dp_states
 
     vehicle = paper_vehicle()
     powertrain = DualMotorPowertrain(make_motor(MG1_SPEC), make_motor(MG2_SPEC), d.k, d.i1, d.i0)

@@ -37,7 +37,7 @@ from formulations.planetary import DualMotorPowertrain
 from formulations.policies import RULE_MIN_GAP_KMH, TUNING_SHIFT_WEIGHT_J, RuleBank, TunedRule
 from formulations.transmission import search_box
 from formulations.units import J_PER_KWH
-from solvers.dp import TransitionCosts, trajectory_transitions
+from solvers.dp_costs import TransitionCosts, trajectory_transitions
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective, unavoidable_miss
 from solvers.pso import PSO_DEFAULTS, PsoFailure
 from solvers.pymoo_tools import BatchDesignProblem, ProgressCallback, SeededLHS

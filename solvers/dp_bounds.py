@@ -13,14 +13,14 @@ from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
 from formulations.vehicle import Vehicle
-from solvers.dp import (
+from solvers.dp import solve_dp
+from solvers.dp_costs import TransitionCosts
+from solvers.dp_states import (
     DEFAULT_N_SPEEDS,
     DEFAULT_OVERSPEED_PENALTY_J,
     DEFAULT_SHORTFALL_PENALTY,
     MAX_ROW_STEPS,
-    TransitionCosts,
     dp_states,
-    solve_dp,
 )
 
 

@@ -22,8 +22,8 @@ from formulations.planetary import DualMotorPowertrain, carrier_torque_nm
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import ms_to_kmh
 from formulations.vehicle import Vehicle, road_load_force_n
-from solvers.performance import carrier_capacity_nm, equivalent_mass_kg, kinematic_max_speed_ms, max_tractive_force_n
 from solvers.simulate import SimulationResult, simulate_dual
+from solvers.tractive_force import carrier_capacity_nm, equivalent_mass_kg, kinematic_max_speed_ms, max_tractive_force_n
 
 DEFAULT_DT_S = 0.1
 _SCREEN_STEP_MS = 0.05  # speed step of the envelope table that screens for saturation

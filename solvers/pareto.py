@@ -22,8 +22,9 @@ from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import search_box
 from formulations.vehicle import Vehicle
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective, objective_cycles
-from solvers.performance import DEFAULT_COUPLING_POINTS, acceleration_times_s
+from solvers.performance import acceleration_times_s
 from solvers.pymoo_tools import BatchDesignProblem, ProgressCallback
+from solvers.tractive_force import DEFAULT_COUPLING_POINTS
 
 DEFAULT_CYCLES = ("NEDC", "UDDS")
 _INFEASIBLE_VALUE = 1e6  # objective value handed to pymoo for a design that was not simulated (finite, huge)

@@ -20,10 +20,13 @@ motors, shift energy). A policy's trajectory is re-simulated by ``simulate_dual`
 re-simulation must reproduce the table's energy (1e-9 relative). DP ≤ policy exactly: the policies' split points
 are added to the DP's states (``solve_dp(..., references=...)``).
 
-Cost (``benchmarks/run.py`` key ``policy_udds_ms``): the table is one simulator call with 3 rows per design
-plus one split solve over the speed-coupling steps, ≈ 4–5 rule-based simulations; the ``instant`` decision is a
-parallel scan (no loop over time); the rule's tuning evaluates ~10³ threshold sets on the tables, vectorised over
-designs, candidates and intervals (the only Python loops are over cycles and pattern-search rounds).
+Cost (``benchmarks/run.py`` keys ``policy_udds_ms``, ``policy_rule_tuned_udds_ms``, ``tune_rule_s``): the table is
+one simulator call with 3 rows per design (speed coupling's capacity sampled at every interval) plus one split
+solve over the speed-coupling steps — about six rule-based simulations; the ``instant`` decision is one vectorised
+argmin and a forward pass over the intervals that moves one number per design (a loop over time, vectorised across
+designs: ~0.4 ms per design on the PSO's three cycles); the rule with given thresholds costs one rule-based
+simulation; the rule's tuning evaluates ~10³ threshold sets on the tables, vectorised over designs, candidates and
+intervals (the only Python loops are over cycles, candidate chunks and pattern-search rounds).
 """
 
 from __future__ import annotations
@@ -56,16 +59,8 @@ from formulations.policies import (
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle
-from solvers.dp import (
-    DEFAULT_OVERSPEED_PENALTY_J,
-    DEFAULT_SHORTFALL_PENALTY,
-    MODE_REST,
-    DpStates,
-    TransitionCosts,
-    is_shift,
-    trajectory_transitions,
-    transition_cost_j,
-)
+from solvers.dp_costs import MODE_REST, TransitionCosts, is_shift, trajectory_transitions, transition_cost_j
+from solvers.dp_states import DEFAULT_OVERSPEED_PENALTY_J, DEFAULT_SHORTFALL_PENALTY, DpStates
 from solvers.objective import DesignObjective
 from solvers.simulate import TRACE_MISS_RELATIVE, ForcedPolicy, SimulationResult, regen_without_gain, simulate_dual
 from solvers.split import SplitProblem, park_idle_sun, solve_split_grid

@@ -51,7 +51,8 @@ from iotools.components import MOTOR_MODELS
 from iotools.config import Config, build_battery, build_motor, build_strategy, build_vehicle, load_config
 from report.atlas_figure import draw_atlas
 from solvers.distributed import ChunkFailure, ChunkStore, Engine, fingerprint, run_chunks
-from solvers.dp import TransitionCosts, solve_dp
+from solvers.dp import solve_dp
+from solvers.dp_costs import TransitionCosts
 from solvers.objective import CONSTRAINT_NAMES, MEASURES, DesignObjective, objective_cycles, resolve_cycle_name
 from solvers.performance import acceleration_times_s
 from studies.cluster import add_engine_flags, engine_spec

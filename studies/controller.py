@@ -45,7 +45,8 @@ from formulations.policies import POLICY_NAMES
 from formulations.units import J_PER_KWH, ms_to_kmh
 from iotools.config import build_instant_policy, tuning_shift_weight_j
 from iotools.cycles import load_cycle
-from solvers.dp import TransitionCosts, solve_dp
+from solvers.dp import solve_dp
+from solvers.dp_costs import TransitionCosts
 from solvers.objective import resolve_cycle_name
 from solvers.policies import mode_table, run_policy, tune_rule_on_tables
 from studies.common import StudyContext, StudyResult, pso_design

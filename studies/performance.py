@@ -32,7 +32,8 @@ from formulations.transmission import mg1_max_grade_pct
 from formulations.vehicle import Vehicle
 from iotools.cycles import load_cycle
 from solvers.forward import PIDriver, compare_with_backward
-from solvers.performance import DEFAULT_COUPLING_POINTS, full_load_performance
+from solvers.performance import full_load_performance
+from solvers.tractive_force import DEFAULT_COUPLING_POINTS
 from studies.common import StudyContext, StudyResult, pso_design
 
 DESIGN_LABELS = {

@@ -46,8 +46,10 @@ from formulations.transmission import mg1_ratio, mg2_ratio
 from formulations.units import J_PER_KWH
 from iotools.config import build_instant_policy, tuning_shift_weight_j
 from solvers.codesign import CodesignObjective, run_codesign_pso
-from solvers.dp import DEFAULT_SHORTFALL_PENALTY, TransitionCosts, resimulate, solve_dp
+from solvers.dp import resimulate, solve_dp
 from solvers.dp_bounds import joint_lower_bound
+from solvers.dp_costs import TransitionCosts
+from solvers.dp_states import DEFAULT_SHORTFALL_PENALTY
 from solvers.grid import run_refined_grid
 from solvers.objective import DesignObjective, objective_cycles, resolve_cycle_name
 from solvers.policies import PolicyObjective, run_policy, tune_rule

@@ -16,17 +16,10 @@ from formulations.units import J_PER_KWH
 from iotools.components import make_motor
 from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
-from solvers.dp import (
-    MODE_REST,
-    TransitionCosts,
-    dp_states,
-    evaluate_dp,
-    resimulate,
-    solve_dp,
-    trajectory_transitions,
-    transition_cost_j,
-)
+from solvers.dp import evaluate_dp, resimulate, solve_dp
 from solvers.dp_bounds import per_step_bound_j
+from solvers.dp_costs import MODE_REST, TransitionCosts, trajectory_transitions, transition_cost_j
+from solvers.dp_states import dp_states
 from solvers.simulate import simulate_dual
 
 VEHICLE = paper_vehicle()

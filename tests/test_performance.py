@@ -12,14 +12,8 @@ from formulations.units import kmh_to_ms
 from formulations.vehicle import road_load_force_n
 from iotools.components import make_motor
 from iotools.config import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, paper_vehicle
-from solvers.performance import (
-    acceleration_times_s,
-    full_load_performance,
-    gradeability_pct,
-    kinematic_max_speed_ms,
-    max_tractive_force_n,
-    top_speed_kmh,
-)
+from solvers.performance import acceleration_times_s, full_load_performance, gradeability_pct, top_speed_kmh
+from solvers.tractive_force import kinematic_max_speed_ms, max_tractive_force_n
 
 V = paper_vehicle()
 MG1, MG2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)

@@ -30,7 +30,8 @@ from iotools.components import make_motor
 from iotools.config import MG1_SPEC, MG2_SPEC, build_tuned_rule, load_config, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.codesign import CodesignObjective
-from solvers.dp import MODE_REST, TransitionCosts, is_shift, solve_dp, transition_cost_j
+from solvers.dp import solve_dp
+from solvers.dp_costs import MODE_REST, TransitionCosts, is_shift, transition_cost_j
 from solvers.objective import DesignObjective
 from solvers.policies import PolicyObjective, instant_states, mode_table, path_costs, run_policy, tune_rule
 from solvers.simulate import simulate_dual
@@ -253,3 +254,15 @@ def test_evaluate_cli_policies(tmp_path, capsys):
     again = json.loads(capsys.readouterr().out)
     assert not again["tuned_now"] and again["dc_energy_kwh"] == pytest.approx(out["dc_energy_kwh"], rel=1e-12)
     assert J_PER_KWH > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["HWFET", "US06", "ARTEMIS_URBAN", "JAPAN_1015", "NYCC", "LA92", "Zibo_suburban"])
+def test_instant_is_within_one_percent_of_the_dp_on_other_cycles(name):
+    # "within 1 % on any other cycle a user brings": cycles outside the controller study's sets (~10 s each)
+    cycle = load_cycle(name)
+    pt = _pt()
+    run = run_policy("instant", cycle, VEHICLE, pt, STRATEGY, battery=False)
+    dp = solve_dp(cycle, VEHICLE, pt, STRATEGY, 31, references=[run.trajectory()])
+    gap = 100 * (run.dc_energy_j / dp.dc_energy_j - 1)
+    assert np.all(gap >= -1e-7) and np.all(gap <= 1.0), gap
