@@ -29,6 +29,10 @@ class CellData:
     r_chg_ohm: np.ndarray
     capacity_ah: float
     description: str
+    # the cell's terminal-voltage window (V) and the largest C-rate its data were measured at (SimSES Samsung 94 Ah:
+    # resistance tested at 0.25-1.5 C; its datasheet window 2.7-4.15 V); the pack's default limits derive from them
+    voltage_window_v: tuple[float, float] = (2.7, 4.15)
+    max_c_rate: float = 1.5
 
 
 # Physical ranges of a pack (the config schema uses the same bounds): at most 1000 cells in series and 1500 V (the
@@ -53,6 +57,11 @@ class BatteryPack:
     n_series: int
     capacity_ah: float
     nominal_voltage_v: float
+    # operating limits (None: derived from the cell, see :meth:`default_limits`); SOC fractions, powers in W
+    soc_min: float | None = None
+    soc_max: float | None = None
+    max_discharge_power_w: float | None = None
+    max_charge_power_w: float | None = None
 
     def __post_init__(self) -> None:
         n = self.n_series
@@ -73,6 +82,50 @@ class BatteryPack:
                 f"(± {100 * tol:g} %)",
                 keys=("nominal_voltage_v", "n_series"),
             )
+
+        self._resolve_limits()
+
+    def default_limits(self) -> dict[str, float]:
+        """Operating limits derived from the cell data and the pack.
+
+        The SOC window is where the cell's open-circuit voltage stays inside its terminal-voltage window
+        (``voltage_window_v``; the shipped cells' OCV tables lie inside it over SOC 0–1, so the window is [0, 1]);
+        the power limits are the cell's largest tested C-rate at the pack's nominal voltage,
+        ``P = c_max·C_pack·U_nom``.
+
+        Returns
+        -------
+        dict
+            ``soc_min``, ``soc_max`` (fractions), ``max_discharge_power_w`` and ``max_charge_power_w`` (W).
+        """
+        soc, ocv = self.cell.soc, self.cell.ocv_v
+        v_lo, v_hi = self.cell.voltage_window_v
+        order = np.argsort(ocv)
+        soc_min = float(soc[0]) if ocv[0] >= v_lo else float(np.interp(v_lo, ocv[order], soc[order]))
+        soc_max = float(soc[-1]) if ocv[-1] <= v_hi else float(np.interp(v_hi, ocv[order], soc[order]))
+        power = self.cell.max_c_rate * self.capacity_ah * self.nominal_voltage_v
+        return {"soc_min": soc_min, "soc_max": soc_max, "max_discharge_power_w": power, "max_charge_power_w": power}
+
+    def _resolve_limits(self) -> None:
+        defaults = self.default_limits()
+        for name, value in defaults.items():
+            given = getattr(self, name)
+            if given is None:
+                object.__setattr__(self, name, value)
+                continue
+            ok = isinstance(given, numbers.Real) and not isinstance(given, (bool, np.bool_)) and math.isfinite(given)
+            if name.startswith("soc"):
+                ok = ok and 0.0 <= given <= 1.0
+                what = "a fraction in [0, 1]"
+            else:
+                ok = ok and given > 0.0
+                what = "a power > 0 W"
+            if not ok:
+                raise InputError(f"battery: {name} must be {what}, got {given!r}", keys=(name,))
+            object.__setattr__(self, name, float(given))
+        if not self.soc_min < self.soc_max:
+            raise InputError(f"battery: soc_min {self.soc_min:g} must be below soc_max {self.soc_max:g}",
+                             keys=("soc_min", "soc_max"))
 
     @property
     def nominal_energy_j(self) -> float:
@@ -130,6 +183,8 @@ class PackTrace:
     loss_w: np.ndarray  # I²·R ≥ 0
     over_limit: np.ndarray  # power above U²/(4R): current capped, recorded, never hidden
     iterations: int
+    power_w: np.ndarray | None = None  # terminal power the pack delivered (> 0) or accepted (< 0), W
+    limited: np.ndarray | None = None  # steps where that is less than asked (power limit or SOC window)
 
 
 def simulate_pack(
@@ -159,14 +214,25 @@ def simulate_pack(
     Returns
     -------
     PackTrace
-        Current (A), OCV (V), resistance (Ω), SOC (n_designs, n_steps + 1), loss (W), the over-limit mask
-        and the number of sweeps.
+        Current (A), OCV (V), resistance (Ω), SOC (n_designs, n_steps + 1), loss (W), the over-limit mask,
+        the number of sweeps, the terminal power delivered (W) and the steps where it is less than asked.
+
+    Notes
+    -----
+    The pack's limits bound the power: ``−max_charge_power_w ≤ P ≤ max_discharge_power_w`` and SOC stays in
+    ``[soc_min, soc_max]`` (when the fixed point leaves the window the recursion is re-run step by step with
+    the current clipped to the window). Inside the limits the result is the unlimited one, bit for bit.
     """
     if not 0.0 < soc_init <= 1.0:
         raise InputError(f"battery: soc_init must be in (0, 1], got {soc_init!r}")
-    p = np.atleast_2d(np.asarray(power_w, dtype=float))
+    if not pack.soc_min <= soc_init <= pack.soc_max:
+        raise InputError(f"battery: soc_init {soc_init:g} is outside the pack's SOC window "
+                         f"[soc_min, soc_max] = [{pack.soc_min:g}, {pack.soc_max:g}]", keys=("soc_init",))
+    asked = np.atleast_2d(np.asarray(power_w, dtype=float))
     dt = np.asarray(dt_s, dtype=float)
     charge_as = S_PER_H * pack.capacity_ah
+    # the pack's power limits bound what it delivers and accepts (np.clip leaves values inside them bit for bit)
+    p = np.clip(asked, -pack.max_charge_power_w, pack.max_discharge_power_w)
     charging = p < 0.0
     soc_start = np.full_like(p, soc_init)
     for sweep in range(1, max_iter + 1):  # noqa: B007 - the count is returned
@@ -186,4 +252,40 @@ def simulate_pack(
             break
     else:
         raise RuntimeError(f"battery SOC fixed point did not converge in {max_iter} sweeps (last change {change:.2e})")
-    return PackTrace(current, u, r, soc, current * current * r, over, sweep)
+    if p.size and (soc.min() < pack.soc_min or soc.max() > pack.soc_max):
+        current, u, r, soc, over, p = _sequential_in_window(pack, p, dt, soc_init)
+    elif over.any():  # the capped current delivers the pack's largest power U²/(4R)
+        p = np.where(over, (u - current * r) * current, p)
+    limited = np.abs(p - asked) > 1e-9 * np.maximum(1.0, np.abs(asked))
+    p = np.where(limited, p, asked)
+    return PackTrace(current, u, r, soc, current * current * r, over, sweep, p, limited)
+
+
+def _sequential_in_window(pack: BatteryPack, p: np.ndarray, dt: np.ndarray, soc_init: float):
+    """Step-by-step eqs. (24)–(25) with the current bounded so that SOC stays in [soc_min, soc_max].
+
+    Used only when the vectorised fixed point leaves the window (the pack runs empty or full). Per step the
+    current is ``I = 2P/(U + sqrt(U² − 4RP))`` (capped at U/(2R)), then clipped to
+    ``[−(soc_max − SOC)·3600·C/dt, (SOC − soc_min)·3600·C/dt]`` A; the power is then ``(U − I·R)·I``, W.
+    Returns current (A), OCV (V), resistance (Ω), SOC (n_designs, n_steps + 1), over-limit mask and the
+    terminal power actually delivered (W).
+    """
+    charge_as = S_PER_H * pack.capacity_ah
+    n_d, n_s = p.shape
+    soc = np.empty((n_d, n_s + 1))
+    soc[:, 0] = soc_init
+    current, u_all, r_all, power = (np.empty_like(p) for _ in range(4))
+    over = np.zeros(p.shape, dtype=bool)
+    for k in range(n_s):
+        s_k, p_k = soc[:, k], p[:, k]
+        u = pack.ocv_v(s_k)
+        r = pack.resistance_ohm(s_k, p_k < 0.0)
+        disc = u * u - 4.0 * r * p_k
+        over[:, k] = disc < 0.0
+        with np.errstate(divide="ignore"):
+            i_k = np.where(over[:, k], u / (2.0 * r), 2.0 * p_k / (u + np.sqrt(np.maximum(disc, 0.0))))
+        i_k = np.clip(i_k, -(pack.soc_max - s_k) * charge_as / dt[k], (s_k - pack.soc_min) * charge_as / dt[k])
+        current[:, k], u_all[:, k], r_all[:, k] = i_k, u, r
+        power[:, k] = np.where(i_k == 0.0, 0.0, (u - i_k * r) * i_k)
+        soc[:, k + 1] = np.clip(s_k - i_k * dt[k] / charge_as, pack.soc_min, pack.soc_max)
+    return current, u_all, r_all, soc, over, power

@@ -93,6 +93,8 @@ def _pos(what: str = "", hi: float = INF) -> Key:
     return Key(float, 0.0, hi, open_lo=True, what=what)
 
 
+# a pack's power limit: at most 1500 V (MAX_PACK_VOLTAGE_V) x 10 000 A, kW
+MAX_PACK_POWER_KW = 15000.0
 _MOTOR_MODEL_CHOICES = (DEFAULT_MOTOR_MODEL, *(m for m in MOTOR_MODELS if m != DEFAULT_MOTOR_MODEL))
 _MOTOR = {
     # physical ranges: formulations.motor (MAX_MOTOR_POWER_W, ...), argued there
@@ -126,6 +128,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "cell": Key(str, choices=tuple(CELLS)), "n_series": Key(int, 1, MAX_N_SERIES),  # ranges: formulations.battery
         "capacity_ah": _pos(hi=MAX_CAPACITY_AH), "nominal_voltage_v": _pos(hi=MAX_PACK_VOLTAGE_V),
         "soc_init": Key(float, 0.0, 1.0, True),
+        # operating limits; absent: derived from the cell and the pack (BatteryPack.default_limits)
+        "soc_min": Key(float, 0.0, 1.0, required=False), "soc_max": Key(float, 0.0, 1.0, True, required=False),
+        "max_discharge_power_kw": Key(float, 0.0, MAX_PACK_POWER_KW, True, required=False),
+        "max_charge_power_kw": Key(float, 0.0, MAX_PACK_POWER_KW, True, required=False),
     },
     "strategy": {
         "mg1_max_speed_kmh": _pos(), "mg2_max_speed_kmh": _pos(), "hysteresis_kmh": Key(float, 0.0, 50.0),
@@ -522,8 +528,12 @@ def build_battery(cfg: Config) -> BatteryPack:
         If the values are inconsistent; the message names the files of the section.
     """
     b = cfg.section("battery")
+    kw = lambda key: None if b.get(key) is None else b[key] * W_PER_KW  # noqa: E731
     return _built(
-        lambda: BatteryPack(load_cell(b["cell"]), b["n_series"], b["capacity_ah"], b["nominal_voltage_v"]),
+        lambda: BatteryPack(load_cell(b["cell"]), b["n_series"], b["capacity_ah"], b["nominal_voltage_v"],
+                            soc_min=b.get("soc_min"), soc_max=b.get("soc_max"),
+                            max_discharge_power_w=kw("max_discharge_power_kw"),
+                            max_charge_power_w=kw("max_charge_power_kw")),
         cfg, "battery",
     )
 
@@ -631,7 +641,8 @@ def build_design(cfg: Config) -> PlanetaryDesign:
 
 # Field names of the built objects (SI units) -> the config keys they come from, where the two differ.
 _FIELD_KEYS = {"rated_power_w": "rated_power_kw", "peak_power_w": "peak_power_kw",
-               "auxiliary_power_w": "auxiliary_power_kw"}
+               "auxiliary_power_w": "auxiliary_power_kw", "max_discharge_power_w": "max_discharge_power_kw",
+               "max_charge_power_w": "max_charge_power_kw"}
 
 
 def _built(make, cfg: Config, section: str):

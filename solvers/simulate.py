@@ -39,6 +39,7 @@ from formulations.planetary import (
     wheel_torque_nm,
 )
 from formulations.strategy import RuleBasedStrategy
+from formulations.transmission import adhesion_force_n
 from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle
 from iotools.config import paper_pack
@@ -129,6 +130,12 @@ class SimulationResult:
         The pack simulated.
     auxiliary_w : ndarray or None
         Constant auxiliary load, W, ≥ 0, shape (n_designs, 1); None when there is none.
+    battery_limited : ndarray of bool or None
+        Steps where the pack delivered or accepted less than the motors asked (its power limits or SOC window,
+        :func:`~formulations.battery.simulate_pack`), shape (n_designs, n_steps); the motors' torque was cut
+        to what it supplies (regeneration beyond the charge limit goes to the friction brakes).
+    adhesion_limited : ndarray of bool or None
+        Steps whose demanded tractive force exceeds the driven axle's adhesion ``F_Z·φ`` (eq. (20)), (n_steps,).
     """
 
     cycle: DriveCycle
@@ -152,6 +159,8 @@ class SimulationResult:
     pack: PackTrace | None
     battery: BatteryPack | None
     auxiliary_w: np.ndarray | None = None  # ≥ 0, constant auxiliary load (n_designs, 1) or None (no load)
+    battery_limited: np.ndarray | None = None  # the pack supplied/accepted less than asked (n_designs, n_steps)
+    adhesion_limited: np.ndarray | None = None  # demanded traction above F_Z·φ (n_steps,)
 
     @property
     def n_designs(self) -> int:
@@ -185,6 +194,21 @@ class SimulationResult:
         scale = max(1.0, float(np.max(np.abs(self.wheel_power_demand_w)))) if self.wheel_power_demand_w.size else 1.0
         return self.shortfall_w > TRACE_MISS_RELATIVE * scale
 
+    def trace_miss_causes(self) -> dict[str, np.ndarray]:
+        """Attribute every missed step to one cause.
+
+        Returns
+        -------
+        dict of str to ndarray of bool
+            ``battery`` (the pack could not supply the step: :attr:`battery_limited`), else ``adhesion`` (the
+            demanded tractive force exceeds ``F_Z·φ``, eq. (20)), else ``motor`` (the chosen mode's torque
+            capacity); masks of shape (n_designs, n_steps) that partition :meth:`trace_miss_mask`.
+        """
+        miss = self.trace_miss_mask()
+        battery = miss & (self.battery_limited if self.battery_limited is not None else False)
+        adhesion = miss & ~battery & (self.adhesion_limited[None, :] if self.adhesion_limited is not None else False)
+        return {"motor": miss & ~battery & ~adhesion, "adhesion": adhesion, "battery": battery}
+
     def summary(self, design: int = 0) -> dict:
         """Cycle summary of one design with the keys of ``studies.evaluate --json`` (DESIGN §7).
 
@@ -199,8 +223,10 @@ class SimulationResult:
             ``cycle``, ``distance_km``, ``duration_s``, the energy books in kWh (``wheel_positive_kwh``,
             ``wheel_negative_kwh``, ``terminal_energy_kwh``, ``motor_loss_kwh``, ``transmission_loss_kwh``,
             ``friction_brake_kwh``, ``auxiliary_kwh``) and ``trace_miss`` (steps, duration in s, largest
-            shortfall in kW); with a battery also ``energy_kwh`` (ΔSOC × nominal pack energy), ``final_soc``,
-            ``battery_loss_kwh`` and ``battery_over_limit_steps``; for the dual powertrain ``mode_share_pct``
+            shortfall in kW, ``causes``: missed steps per cause ``motor``/``adhesion``/``battery``, see
+            :meth:`trace_miss_causes`); with a battery also ``energy_kwh`` (ΔSOC × nominal pack energy),
+            ``final_soc``, ``battery_loss_kwh``, ``battery_over_limit_steps`` and ``battery_limited_steps``
+            (steps the pack delivered or accepted less than asked); for the dual powertrain ``mode_share_pct``
             (% of the moving time per mode).
         """
         e = lambda arr: float(self.energy_kwh(arr[design]))  # noqa: E731
@@ -223,6 +249,7 @@ class SimulationResult:
                 "steps": int(miss.sum()),
                 "duration_s": float(self.dt_s[miss].sum()),
                 "max_shortfall_kw": float(self.shortfall_w[design].max() / 1e3) if miss.any() else 0.0,
+                "causes": {name: int(mask[design].sum()) for name, mask in self.trace_miss_causes().items()},
             },
         }
         if self.pack is not None:
@@ -231,6 +258,8 @@ class SimulationResult:
             out["final_soc"] = float(soc[-1])
             out["battery_loss_kwh"] = e(self.pack.loss_w)
             out["battery_over_limit_steps"] = int(self.pack.over_limit[design].sum())
+            limited = self.battery_limited
+            out["battery_limited_steps"] = 0 if limited is None else int(limited[design].sum())
         if self.powertrain == "dual":
             moving_time = float(self.dt_s[self.moving].sum())
             out["mode_share_pct"] = {
@@ -368,10 +397,10 @@ def simulate_dual(
     motor_loss = (p1 - t1 * w1) + (p2 - t2 * w2)
 
     aux = _auxiliary_column(vehicle, auxiliary_power_w, powertrain.n_designs)
-    result = _account(cycle, demand, "dual", delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init, aux)
+    ops = ((mg1, w1, t1), (mg2, w2, t2))
+    result = _account(cycle, demand, "dual", delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init, aux, ops)
     result.mode = mode
-    result.omega_mg1_rad_s, result.torque_mg1_nm = w1, t1
-    result.omega_mg2_rad_s, result.torque_mg2_nm = w2, t2
+    result.adhesion_limited = _adhesion_limited(vehicle, demand)
     return result
 
 
@@ -436,11 +465,17 @@ def simulate_single(
     if aux is not None and aux.shape[0] > 1:  # one row per auxiliary load
         delivered, p, loss = (np.repeat(a, aux.shape[0], axis=0) for a in (delivered, p, loss))
     zeros = np.zeros_like(p)
-    result = _account(cycle, demand, "single", delivered, i0, eta, p, zeros, loss, battery, soc_init, aux)
+    ops = ((motor, np.broadcast_to(omega, p.shape).copy(), delivered),)
+    result = _account(cycle, demand, "single", delivered, i0, eta, p, zeros, loss, battery, soc_init, aux, ops)
     result.mode = np.zeros(p.shape, dtype=int)
-    result.omega_mg1_rad_s, result.torque_mg1_nm = np.broadcast_to(omega, p.shape).copy(), delivered
     result.omega_mg2_rad_s, result.torque_mg2_nm = zeros, zeros
+    result.adhesion_limited = _adhesion_limited(vehicle, demand)
     return result
+
+
+def _adhesion_limited(vehicle: Vehicle, demand: WheelDemand) -> np.ndarray:
+    """Steps whose demanded tractive force ``T/r`` (N) exceeds the driven axle's adhesion ``F_Z·φ``, eq. (20)."""
+    return demand.torque_nm / vehicle.wheel_radius_m > adhesion_force_n(vehicle)
 
 
 def _auxiliary_column(vehicle: Vehicle, auxiliary_power_w, n_designs: int | None) -> np.ndarray | None:
@@ -463,11 +498,32 @@ def _split_options(strategy: RuleBasedStrategy) -> dict:
 
 
 def _account(
-    cycle, demand: WheelDemand, kind: str, delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init, aux=None
+    cycle, demand: WheelDemand, kind: str, delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init, aux=None,
+    ops=(),
 ) -> SimulationResult:
     """Energy books of a simulated cycle from the delivered carrier torque (final-drive input, N·m),
     the final drive ``i0`` (scalar or column), the motors' electrical powers (W) and the auxiliary
-    load ``aux`` (a (rows, 1) column, W, or None)."""
+    load ``aux`` (a (rows, 1) column, W, or None). ``ops`` are the motors' ``(motor, ω, T)`` operating points
+    (rad/s, N·m; the motor torques scale with the carrier torque): where the pack supplies or accepts less
+    than asked, the torques are cut to what it does (:func:`_fit_to_pack`)."""
+    pack = None
+    limited = None
+    if battery is True:
+        battery = paper_pack()
+    if battery:
+        base = p1 + p2 if aux is None else p1 + p2 + aux
+        pack = simulate_pack(battery, base, demand.dt_s, soc_init)
+        if pack.limited.any() and ops:
+            powers = (p1, p2)[:len(ops)]
+            delivered_c, p_motors, ops, pack, limited = _fit_to_pack(battery, pack, demand.dt_s, soc_init, aux,
+                                                                     delivered_c, ops, powers)
+            p1 = p_motors[0]
+            p2 = p_motors[1] if len(p_motors) > 1 else p2
+            motor_loss = sum(p - t * w for p, (_, w, t) in zip(p_motors, ops, strict=True))
+        else:
+            limited = pack.limited
+    else:
+        battery = None
     wheel_omega = demand.omega_rad_s[None, :]
     carrier_power = delivered_c * (wheel_omega * i0)
     # carrier -> wheel through η_t (×η_t driving, ÷η_t braking: the motors see less braking power)
@@ -481,18 +537,68 @@ def _account(
     battery_power = p1 + p2
     if aux is not None:
         battery_power = battery_power + aux
-    pack = None
-    if battery is True:
-        battery = paper_pack()
-    if battery:
-        pack = simulate_pack(battery, battery_power, demand.dt_s, soc_init)
-    else:
-        battery = None
     empty = np.zeros(0)
+    (_, w1, t1), *rest = ops if ops else ((None, empty, empty),)
     return SimulationResult(
         cycle=cycle, powertrain=kind, dt_s=demand.dt_s, moving=demand.moving, mode=empty,
         omega_mg1_rad_s=empty, torque_mg1_nm=empty, omega_mg2_rad_s=empty, torque_mg2_nm=empty,
         electrical_mg1_w=p1, electrical_mg2_w=p2, motor_loss_w=motor_loss, wheel_power_demand_w=demand_w,
         wheel_power_delivered_w=delivered_w, transmission_loss_w=transmission_loss, friction_brake_w=friction,
         shortfall_w=shortfall, battery_power_w=battery_power, pack=pack, battery=battery, auxiliary_w=aux,
+        battery_limited=limited,
     )
+    result.omega_mg1_rad_s, result.torque_mg1_nm = w1, t1
+    if rest:
+        result.omega_mg2_rad_s, result.torque_mg2_nm = rest[0][1], rest[0][2]
+    return result
+
+
+def _fit_to_pack(battery: BatteryPack, pack: PackTrace, dt_s, soc_init: float, aux, delivered_c, ops, powers,
+                 rounds: int = 8, bisections: int = 40):
+    """Cut the motors' torques where the pack cannot supply (or accept) what they ask.
+
+    On every limited step the carrier torque and the motor torques are scaled by one factor ``f`` in [0, 1]
+    (speeds fixed: the operating points stay kinematically consistent), the largest (bisection) for which the
+    electrical power fits what the pack delivers (discharge) or accepts (charge); ``f = 0`` switches the motors
+    off (0 W, as where regeneration returns nothing). The pack is re-simulated with the cut power until no
+    step is left to cut (a cut changes the later SOC).
+
+    Returns
+    -------
+    tuple
+        The cut carrier torque (N·m), the motors' electrical powers (W), the cut operating points, the final
+        :class:`PackTrace` and the mask of steps the pack limited (in any round).
+    """
+    t = [op[2] for op in ops]
+    p = [np.array(pi, dtype=float) for pi in powers]
+    scale = np.ones(delivered_c.shape)
+    limited = np.zeros(delivered_c.shape, dtype=bool)
+    extra = np.broadcast_to(0.0 if aux is None else aux, delivered_c.shape)
+    for _ in range(rounds):
+        limited |= pack.limited
+        todo = pack.limited & (scale > 0.0)
+        if not todo.any():
+            break
+        idx = np.nonzero(todo)
+        target = pack.power_w[idx] - extra[idx]
+        charging = sum(pi[idx] for pi in p) < 0.0
+        base = scale[idx]
+
+        def power_at(f, idx=idx, base=base):
+            return sum(op[0].electrical_power_w(op[1][idx], f * base * ti[idx]) for op, ti in zip(ops, t, strict=True))
+
+        lo, hi = np.zeros(target.shape), np.ones(target.shape)
+        for _ in range(bisections):
+            mid = 0.5 * (lo + hi)
+            pm = power_at(mid)
+            fits = np.where(charging, pm >= target, pm <= target)
+            lo, hi = np.where(fits, mid, lo), np.where(fits, hi, mid)
+        scale[idx] = base * lo
+        for i, (op, ti) in enumerate(zip(ops, t, strict=True)):
+            cut = op[0].electrical_power_w(op[1][idx], scale[idx] * ti[idx])
+            p[i][idx] = np.where(scale[idx] == 0.0, 0.0, cut)
+        pack = simulate_pack(battery, sum(p) + extra, dt_s, soc_init)
+    limited |= pack.limited
+    cut = scale < 1.0
+    new_ops = tuple((op[0], op[1], np.where(cut, scale * op[2], op[2])) for op in ops)
+    return np.where(cut, scale * delivered_c, delivered_c), p, new_ops, pack, limited

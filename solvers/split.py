@@ -32,8 +32,10 @@ def solve_split_grid(
 ) -> SplitSolution:
     """Grid reference solver of eq. (26): the best of ``n_points`` speeds spanning [lo, hi] of each step.
 
-    With ``refine``, a golden-section search in the bracket around the best grid point follows
-    (exact up to ``xtol_rad_s`` for convex motor models).
+    With ``refine`` and two convex (polynomial-loss) motor models, the grid is not needed: the exact
+    minimiser of the convex loss on [lo, hi] comes from the closed-form roots of its derivative
+    (:func:`polynomial_split`). With ``refine`` and a non-convex model, a golden-section search in the
+    bracket around the best grid point follows the grid (a local refinement, to ``xtol_rad_s``).
 
     Parameters
     ----------
@@ -42,9 +44,11 @@ def solve_split_grid(
     n_points : int
         Grid points per step, ≥ 2.
     refine : bool, optional
-        Refine by golden section (default: when both motor models are convex).
+        Refine beyond the grid (default: when both motor models are convex): the exact closed form for
+        convex models, golden section otherwise. ``False`` returns the best grid point.
     xtol_rad_s : float
-        Width of the final golden-section bracket, rad/s.
+        Width of the final golden-section bracket, rad/s (non-convex models with ``refine`` only; the
+        closed form is exact to round-off).
     chunk : int
         Largest number of grid evaluations (steps × ``n_points``) held in memory at once.
 
@@ -65,6 +69,8 @@ def solve_split_grid(
     n = problem.size
     lo = np.where(problem.feasible, problem.lo, 0.0)
     hi = np.where(problem.feasible, problem.hi, 0.0)
+    if refine and problem.mg1.convex and problem.mg2.convex:
+        return finish(problem, polynomial_split(problem, lo, hi), "grid")
     best = np.empty(n)
     step = (hi - lo) / (n_points - 1)
     frac = np.linspace(0.0, 1.0, n_points)
@@ -79,6 +85,63 @@ def solve_split_grid(
         b = np.minimum(hi, best + step)
         best = golden_section(problem.loss_w, a, b, xtol_rad_s)
     return finish(problem, best, "grid")
+
+
+def polynomial_split(problem: SplitProblem, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Exact minimiser of eq. (26)'s loss on [lo, hi] for two convex (polynomial-loss) motor models.
+
+    With ``x = ω_MG1``, ``c = (1+k)·ω_c`` and ``r = i1/k`` (eq. (5): ω_MG2 = r·(c − x)) the loss is
+    ``L(x) = P1(abs(x)) + P2(r·abs(c − x))``, each ``P`` a cubic in abs(ω) with non-negative coefficients
+    (:meth:`formulations.motor.MotorModel.speed_polynomial`), so ``L`` is convex with kinks at 0 and c only.
+    On each of the three pieces the kinks cut, ``L'`` is a quadratic ``A·x² + B·x + C`` with known signs of
+    ``x`` and ``c − x``; its root where ``L'`` rises (``L'' = +sqrt(disc)``) is the piece's only stationary
+    point. The answer is the candidate of least loss among these roots (clipped to their piece and to
+    [lo, hi]), ``lo``, ``hi`` and the kinks clipped to [lo, hi]: the minimiser of a convex function on an
+    interval is one of them, and a candidate spoilt by round-off can only lose the comparison, never
+    leave [lo, hi] (the safeguard). Seven loss evaluations per step, no iteration.
+
+    Parameters
+    ----------
+    problem : SplitProblem
+        The batch of speed-coupling steps; both motors convex (``MotorModel.convex``).
+    lo, hi : ndarray
+        Bounds of ω_MG1 per step, rad/s, shape (n,), ``lo ≤ hi``.
+
+    Returns
+    -------
+    ndarray
+        The minimising ω_MG1 of each step, rad/s, shape (n,), within [lo, hi].
+    """
+    n = problem.size
+    if n == 0:
+        return np.zeros(0)
+    _, a1, a2, a3 = problem.mg1.speed_polynomial(problem.torque_mg1)
+    _, b1, b2, b3 = problem.mg2.speed_polynomial(problem.torque_mg2)
+    r = problem.i1 / problem.k
+    c = (1.0 + problem.k) * problem.omega_c
+    # L'(x) on a piece with s1 = sign(x), s2 = sign(c − x):
+    #   s1·P1'(abs(x)) − r·s2·P2'(r·abs(c − x)),  P'(s) = p1 + 2·p2·s + 3·p3·s²
+    rb2, rb3 = 2.0 * b2 * r * r, 3.0 * b3 * r**3
+    b_common = 2.0 * a2 + rb2
+    low, high = np.minimum(0.0, c), np.maximum(0.0, c)
+    pieces = (  # (s1, s2, piece bounds); the middle piece is (0, c) or (c, 0)
+        (-1.0, 1.0, np.full(n, -np.inf), low),
+        (np.where(c >= 0.0, 1.0, -1.0), np.where(c >= 0.0, 1.0, -1.0), low, high),
+        (1.0, -1.0, high, np.full(n, np.inf)),
+    )
+    candidates = [lo, hi, np.clip(0.0, lo, hi), np.clip(c, lo, hi)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for s1, s2, left, right in pieces:
+            qa = 3.0 * s1 * a3 - s2 * rb3
+            qb = b_common + 2.0 * s2 * rb3 * c
+            qc = s1 * a1 - s2 * r * b1 - rb2 * c - s2 * rb3 * c * c
+            root_disc = np.sqrt(qb * qb - 4.0 * qa * qc)  # NaN: no real root, L' keeps its sign on the piece
+            # the rising root (−B + sqrt(disc))/(2A), written without cancellation for either sign of B
+            root = np.where(qb >= 0.0, -2.0 * qc / (qb + root_disc), (root_disc - qb) / (2.0 * qa))
+            root = np.clip(np.clip(np.where(np.isnan(root), left, root), left, right), lo, hi)
+            candidates.append(root)
+    stack = np.stack(candidates, axis=1)
+    return stack[np.arange(n), np.argmin(problem.loss_w(stack), axis=1)]
 
 
 def golden_section(fun, a: np.ndarray, b: np.ndarray, xtol: float) -> np.ndarray:

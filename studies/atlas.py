@@ -50,7 +50,8 @@ from formulations.transmission import mg1_ratio, mg2_ratio, search_box
 from iotools.components import MOTOR_MODELS
 from iotools.config import Config, build_battery, build_motor, build_strategy, build_vehicle, load_config
 from report.atlas_figure import draw_atlas
-from solvers.distributed import ChunkFailure, ChunkStore, Engine, fingerprint, run_chunks
+from solvers.chunk_store import ChunkFailure, ChunkStore, fingerprint
+from solvers.distributed import Engine, run_chunks
 from solvers.dp import solve_dp
 from solvers.dp_costs import TransitionCosts
 from solvers.objective import CONSTRAINT_NAMES, MEASURES, DesignObjective, objective_cycles, resolve_cycle_name

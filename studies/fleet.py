@@ -41,7 +41,8 @@ from formulations.strategy import SPLIT_METHODS
 from iotools.components import MOTOR_MODELS
 from iotools.config import Config, build_design
 from iotools.cycles import LOG_SUFFIXES, load_cycle
-from solvers.distributed import ChunkFailure, ChunkStore, Engine, fingerprint, run_chunks
+from solvers.chunk_store import ChunkFailure, ChunkStore, fingerprint
+from solvers.distributed import Engine, run_chunks
 from studies.cluster import add_engine_flags, engine_spec
 from studies.common import add_config_flags, add_debug_flag, jsonable, run_cli
 from studies.evaluate import STRATEGIES, evaluate_cycle, evaluation_config

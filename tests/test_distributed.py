@@ -20,7 +20,8 @@ import pytest
 
 from iotools.config import load_config
 from iotools.paths import CYCLES_DIR
-from solvers.distributed import ChunkFailure, ChunkStore, Engine, EngineSpec, fingerprint, run_chunks
+from solvers.chunk_store import ChunkFailure, ChunkStore, fingerprint
+from solvers.distributed import Engine, EngineSpec, run_chunks
 from studies import atlas, evaluate, fleet
 from studies.common import run_cli
 

@@ -224,7 +224,7 @@ def test_garbage_to_every_reader_raises_only_a_one_line_input_error(data, suffix
             try:
                 fn(path)
             except InputError as exc:
-                assert "\n" not in str(exc) or suffix == ".csv"  # a CSV header may hold a raw newline; run_cli escapes
+                assert "\n" not in str(exc)
 
 
 @settings(max_examples=40, deadline=None)
