@@ -25,7 +25,8 @@ from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle  # noqa: E402
 from iotools.cycles import load_cycle  # noqa: E402
 from solvers.dp_costs import TransitionCosts, trajectory_transitions  # noqa: E402
 from solvers.objective import objective_cycles  # noqa: E402
-from solvers.policies import instant_states, mode_table, path_costs, tune_rule  # noqa: E402
+from solvers.policies import instant_states, mode_table, path_costs  # noqa: E402
+from solvers.policy_tuning import tune_rule  # noqa: E402
 from solvers.simulate import simulate_dual  # noqa: E402
 
 

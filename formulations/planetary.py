@@ -398,20 +398,30 @@ def coupling_torque_capacity_nm(mg1: MotorModel, mg2: MotorModel, k, i1, omega_c
     """Largest carrier torque speed coupling can deliver at ``omega_c``, for either sign of torque
     (eq. (6) at the envelopes, ω_MG2 from eq. (5)).
 
-    ``max over ω1 of min((1+k)·T1_max(ω1), i1·(1+k)/k·T2_max(ω2(ω1)))`` on a grid of ω1 over
-    MG1's speed range (a feasible point, so a lower bound of the true capacity); 0 where no ω1
-    keeps both motors within their maximum speeds.
+    The capacity is ``max over ω1 of min((1+k)·T1_max(ω1), i1·(1+k)/k·T2_max(ω2(ω1)))``; 0 where no ω1
+    keeps both motors within their maximum speeds. With the specs' envelopes (``min(T_max, P_peak/abs(ω))``
+    up to ``ω_max``, no envelope file) it is exact in closed form: a carrier torque ``v`` is reachable
+    when the ω1 interval where MG1 carries it, ``abs(ω1) ≤ R1(v) = min(ω1_max, (1+k)·P1/v)``, meets the one
+    where MG2 does, ``abs(ω1 − c) ≤ R2(v) = min((k/i1)·ω2_max, (1+k)·P2/v)`` with ``c = (1+k)·ω_c``, i.e.
+    when ``R1(v) + R2(v) ≥ abs(c)``. So the capacity is the smallest of the torque plateau
+    ``min((1+k)·T1_max, i1·(1+k)/k·T2_max)`` (the envelope corners), ``(1+k)·(P1 + P2)/abs(c)`` (the
+    crossing of the two power hyperbolas), ``(1+k)·P2/(abs(c) − ω1_max)`` and
+    ``(1+k)·P1/(abs(c) − (k/i1)·ω2_max)`` (one motor at its maximum speed, the other on its hyperbola; each
+    only where its denominator is positive). It is never below the value on any grid of ω1 (the
+    supremum of the same function) and still feasible: the ω1 where the intervals meet carries it.
+    With an envelope file on either motor the envelope is a table, and the capacity is sampled on a grid
+    of ``n_points`` ω1 over MG1's speed range (a feasible point, so a lower bound).
 
     Parameters
     ----------
     mg1, mg2 : MotorModel
-        The motors (their torque envelopes and MG1's maximum speed).
+        The motors (their torque envelopes and maximum speeds).
     k, i1 : float or array_like
         Planetary characteristic parameter and MG2 gear ratio, dimensionless.
     omega_c : float or array_like
         Carrier speed, rad/s (the three arrays broadcast and are flattened to (n,)).
     n_points : int
-        ω_MG1 grid points over [−ω_MG1,max, ω_MG1,max].
+        ω_MG1 grid points over [−ω_MG1,max, ω_MG1,max] when an envelope file is used (else unused).
 
     Returns
     -------
@@ -419,12 +429,25 @@ def coupling_torque_capacity_nm(mg1: MotorModel, mg2: MotorModel, k, i1, omega_c
         Speed-coupling capacity, N·m, shape (n,).
     """
     k, i1, omega_c = (np.asarray(a, dtype=float).ravel() for a in np.broadcast_arrays(k, i1, omega_c))
-    w1 = mg1.spec.max_speed_rad_s * np.linspace(-1.0, 1.0, n_points)[None, :]
-    w2 = coupling_mg2_speed(k[:, None], i1[:, None], omega_c[:, None], w1)
-    kc, i1c = k[:, None], i1[:, None]
-    cap = np.minimum(carrier_torque_from_mg1(kc, mg1.max_torque_nm(w1)),
-                     carrier_torque_from_mg2(kc, i1c, mg2.max_torque_nm(w2)))
-    return cap.max(axis=1)
+    if mg1.envelope is not None or mg2.envelope is not None:
+        w1 = mg1.spec.max_speed_rad_s * np.linspace(-1.0, 1.0, n_points)[None, :]
+        w2 = coupling_mg2_speed(k[:, None], i1[:, None], omega_c[:, None], w1)
+        kc, i1c = k[:, None], i1[:, None]
+        cap = np.minimum(carrier_torque_from_mg1(kc, mg1.max_torque_nm(w1)),
+                         carrier_torque_from_mg2(kc, i1c, mg2.max_torque_nm(w2)))
+        return cap.max(axis=1)
+    s1, s2 = mg1.spec, mg2.spec
+    ratio = mg1_carrier_ratio(k)
+    centre = np.abs(ratio * omega_c)  # abs(c): the distance between the two intervals' centres
+    reach2 = (k / i1) * s2.max_speed_rad_s  # MG2's maximum speed as a half-width in ω1
+    plateau = np.minimum(carrier_torque_from_mg1(k, s1.max_torque_nm), carrier_torque_from_mg2(k, i1, s2.max_torque_nm))
+    with np.errstate(divide="ignore"):
+        crossing = ratio * (s1.peak_power_w + s2.peak_power_w) / centre
+        mg1_at_top = np.where(centre > s1.max_speed_rad_s, ratio * s2.peak_power_w / (centre - s1.max_speed_rad_s),
+                              np.inf)
+        mg2_at_top = np.where(centre > reach2, ratio * s1.peak_power_w / (centre - reach2), np.inf)
+    cap = np.minimum(np.minimum(plateau, crossing), np.minimum(mg1_at_top, mg2_at_top))
+    return np.where(s1.max_speed_rad_s + reach2 >= centre, cap, 0.0)
 
 
 def mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel, coupling_points: int,

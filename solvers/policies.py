@@ -32,7 +32,7 @@ intervals (the only Python loops are over cycles, candidate chunks and pattern-s
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -43,32 +43,22 @@ from formulations.planetary import MODE_DUAL, DualMotorPowertrain, coupling_spee
 from formulations.policies import (
     POLICY_NAMES,
     POLICY_STATES,
-    RULE_SEARCH_MAX_ROUNDS,
-    RULE_SEARCH_STEPS_KMH,
-    TUNING_SHIFT_WEIGHT_J,
     InstantPolicy,
     RuleBank,
     TunedRule,
     instant_path,
-    rule_candidates,
-    rule_choices,
-    rule_modes,
-    rule_neighbourhood,
-    valid_rule,
 )
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle
 from solvers.dp_costs import MODE_REST, TransitionCosts, is_shift, trajectory_transitions, transition_cost_j
 from solvers.dp_states import DEFAULT_OVERSPEED_PENALTY_J, DEFAULT_SHORTFALL_PENALTY, DpStates
-from solvers.objective import DesignObjective
 from solvers.simulate import TRACE_MISS_RELATIVE, ForcedPolicy, SimulationResult, regen_without_gain, simulate_dual
 from solvers.split import SplitProblem, park_idle_sun, solve_split_grid
 
 POLICY_SPLIT_POINTS = 13  # grid of a policy's eq. (26) split before golden-section refinement (convex models)
 POLICY_SPLIT_XTOL_RAD_S = 1e-2  # final bracket of that refinement, rad/s (the loss is flat at the optimum)
 _RESIM_REL = 1e-9  # re-simulation must reproduce the table's energy to this relative error
-_TUNE_CELLS = 4_000_000  # designs × candidates × intervals per vectorised evaluation of the rule (memory)
 
 
 @dataclass
@@ -314,135 +304,6 @@ def path_costs(table: ModeTable, path: np.ndarray, costs: TransitionCosts) -> Pa
                     + trans_p, shifts, take(s.shortfall_j) / table.dt_s[None, :])
 
 
-def _rule_objective(tables: Sequence[ModeTable], arrays, thresholds: np.ndarray, shift_weight_j: float = 0.0
-                    ) -> np.ndarray:
-    """DP objective (stage cost + transitions, rest to rest) of the rule's path for candidate threshold sets plus
-    ``shift_weight_j`` per mode change, summed over the tables' cycles: thresholds (n, c, 3) -> (n, c), J."""
-    n, c = thresholds.shape[:2]
-    total = np.zeros((n, c))
-    for table, (between, start, end) in zip(tables, arrays, strict=True):
-        n_t = table.dt_s.size
-        per = max(1, _TUNE_CELLS // max(1, n * n_t))
-        rows = np.arange(n)[:, None, None]
-        cost = table.states.stage_cost_j
-        choices = rule_choices(table.feasible, table.fallback)
-        for lo in range(0, c, per):
-            th = thresholds[:, lo:lo + per]
-            m = rule_modes(table.speed_kmh, th[..., 0], th[..., 1], th[..., 2], choices=choices)
-            t = np.arange(n_t)[None, None, :]
-            value = cost[rows, t, m].sum(axis=-1)
-            if n_t > 1:
-                value += between[rows, t[..., :-1], m[..., :-1], m[..., 1:]].sum(axis=-1)
-            value += start[rows[..., 0], m[..., 0]] + end[rows[..., 0], m[..., -1]]
-            if shift_weight_j:
-                value += shift_weight_j * (m[..., 1:] != m[..., :-1]).sum(axis=-1)
-            total[:, lo:lo + per] += value
-    return total
-
-
-def tune_rule_on_tables(tables: Sequence[ModeTable], costs: TransitionCosts, designs,
-                        cycle_names: Sequence[str] = (), shift_weight_j: float = TUNING_SHIFT_WEIGHT_J,
-                        start=None) -> tuple[list[TunedRule], np.ndarray]:
-    """Tune the rule's thresholds and hysteresis for each design on its mode tables (policy ``rule-tuned``).
-
-    Parameters
-    ----------
-    tables : sequence of ModeTable
-        The designs' tables on the tuning cycles (same n designs in each).
-    costs : TransitionCosts
-        The transition costs (the DP's).
-    designs : array_like
-        ``[k, i1, i0]`` of the n designs, shape (n, 3).
-    cycle_names : sequence of str
-        Names of the tuning cycles (recorded in the result).
-    shift_weight_j : float
-        Drivability weight per mode change added to the objective, J (not energy).
-    start : array_like, optional
-        Extra starting candidates per design (e.g. thresholds a co-design PSO found), km/h, shape (n, m, 3).
-
-    Returns
-    -------
-    tuned : list of TunedRule
-        One per design.
-    objective_j : ndarray
-        The tuned rule's DP objective plus the drivability weight of its shifts, summed over the cycles (on the
-        tables), J, shape (n,).
-
-    Notes
-    -----
-    Deterministic: the coarse grid of :func:`formulations.policies.rule_candidates` (~10³ sets) and ``start``,
-    then a pattern search from the best set with steps :data:`formulations.policies.RULE_SEARCH_STEPS_KMH` (move
-    to the best of the 26 neighbours while it improves; ties keep the centre). The rule's path on a table is the
-    simulator's rule path (preferred mode if feasible, else the fallback order) except where no mode is
-    feasible, where the table takes the least-shortfall state; the tuned rule is then simulated by
-    ``simulate_dual`` itself. The weight trades a little energy for drivability: with
-    :data:`~formulations.policies.TUNING_SHIFT_WEIGHT_J` (1000 J ≈ 0.3 Wh per mode change) the tuned rule stays
-    below 1.5 × the DP's shifts per km on the study's cycles, where a weight of 0–500 J does not on some designs
-    (up to 1.9 ×), at a price of ≤ 0.15 % of the DP's energy.
-    """
-    x = np.atleast_2d(np.asarray(designs, dtype=float))
-    n = x.shape[0]
-    arrays = [transition_arrays(t.states, costs) for t in tables]
-    coarse = rule_candidates()
-    grid = np.broadcast_to(coarse[None], (n,) + coarse.shape)
-    if start is not None:
-        extra = np.asarray(start, dtype=float).reshape(n, -1, 3)
-        grid = np.concatenate([grid, np.where(valid_rule(extra)[..., None], extra, grid[:, :1])], axis=1)
-    obj = _rule_objective(tables, arrays, grid, shift_weight_j)
-    pick = np.argmin(obj, axis=1)
-    centre, value = grid[np.arange(n), pick], obj[np.arange(n), pick]
-    for step in RULE_SEARCH_STEPS_KMH:
-        for _ in range(RULE_SEARCH_MAX_ROUNDS):
-            cand, valid = rule_neighbourhood(centre, step)
-            safe = np.where(valid[..., None], cand, centre[:, None, :])  # invalid sets: evaluate the centre
-            o = np.where(valid, _rule_objective(tables, arrays, safe, shift_weight_j), np.inf)
-            j = np.argmin(o, axis=1)
-            better = o[np.arange(n), j] < value
-            if not better.any():
-                break
-            centre = np.where(better[:, None], cand[np.arange(n), j], centre)
-            value = np.where(better, o[np.arange(n), j], value)
-    names = tuple(cycle_names)
-    tuned = [TunedRule(tuple(float(v) for v in x[i]), float(centre[i, 0]), float(centre[i, 1]), float(centre[i, 2]),
-                       names, float(shift_weight_j)) for i in range(n)]
-    return tuned, value
-
-
-def tune_rule(cycles: Sequence[DriveCycle], vehicle: Vehicle, powertrain: DualMotorPowertrain,
-              strategy: RuleBasedStrategy | None = None, costs: TransitionCosts | None = None,
-              shift_weight_j: float = TUNING_SHIFT_WEIGHT_J, start=None) -> list[TunedRule]:
-    """Tune the rule for every design of ``powertrain`` on ``cycles``.
-
-    Parameters
-    ----------
-    cycles : sequence of DriveCycle
-        The tuning cycles.
-    vehicle : Vehicle
-        The vehicle.
-    powertrain : DualMotorPowertrain
-        The designs.
-    strategy : RuleBasedStrategy, optional
-        Regeneration and split settings.
-    costs : TransitionCosts, optional
-        Transition costs (default :meth:`TransitionCosts.for_powertrain`).
-    shift_weight_j : float
-        Drivability weight per mode change, J.
-    start : array_like, optional
-        Extra starting candidates per design, km/h, shape (n, m, 3).
-
-    Returns
-    -------
-    list of TunedRule
-        One per design (:func:`tune_rule_on_tables`).
-    """
-    if not cycles:
-        raise InputError("tune_rule: give at least one tuning cycle")
-    costs = costs or TransitionCosts.for_powertrain(powertrain)
-    tables = [mode_table(c, vehicle, powertrain, strategy) for c in cycles]
-    designs = np.column_stack([powertrain.k, powertrain.i1, powertrain.i0])
-    return tune_rule_on_tables(tables, costs, designs, [c.name for c in cycles], shift_weight_j, start)[0]
-
-
 @dataclass
 class PolicyRun:
     """A policy simulated on one cycle for n designs, with the DP's transition accounting.
@@ -621,49 +482,3 @@ def run_policy(
     return PolicyRun(name, res, used, trans_e, trans_p, shifts, kept, rel)
 
 
-@dataclass
-class PolicyObjective(DesignObjective):
-    """The PSO objective (eqs. (16)–(21)) with the ``rule`` or the ``instant`` policy, charged the transition costs.
-
-    Energy = the motors' DC-bus energy under the policy *including* the DP's transition costs, summed over the
-    cycles, kWh (the rule-based :class:`~solvers.objective.DesignObjective` has no transition costs; the auxiliary
-    load, the same for every design and policy, is left out); constraints as there (the trace-miss constraint from
-    the policy's own shortfall). Only ``measure="terminal"``. The ``rule-tuned`` policy, whose thresholds must be
-    re-optimised with the design, has its own objective over (design, thresholds):
-    :class:`solvers.codesign.CodesignObjective`.
-
-    Attributes
-    ----------
-    policy : str
-        ``rule`` or ``instant``.
-    instant : InstantPolicy
-        Parameters of ``instant``.
-    """
-
-    policy: str = "instant"
-    instant: InstantPolicy = field(default_factory=InstantPolicy)
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.policy not in ("rule", "instant"):
-            raise InputError(f"policy objective: policy must be rule or instant, got {self.policy!r} (rule-tuned: "
-                             "solvers.codesign.CodesignObjective)")
-        if self.measure != "terminal":
-            raise InputError("policy objective: only measure='terminal' (DC-bus energy incl. transitions)")
-
-    def _simulate(self, cycle: DriveCycle, demand: WheelDemand, excused: np.ndarray, x: np.ndarray):
-        powertrain = DualMotorPowertrain(self.mg1, self.mg2, x[:, 0], x[:, 1], x[:, 2])
-        costs = TransitionCosts.for_powertrain(powertrain)
-        if self.policy == "rule":
-            res = simulate_dual(cycle, self.vehicle, powertrain, self.strategy, battery=False, demand=demand,
-                                auxiliary_power_w=0.0)
-            trans, _, _ = trajectory_transitions(costs, res.mode, res.omega_mg1_rad_s, res.omega_mg2_rad_s)
-            energy_j = (res.battery_power_w * res.dt_s).sum(axis=1) + trans
-            miss, shortfall = res.trace_miss_mask(), res.shortfall_w
-        else:
-            table = mode_table(cycle, self.vehicle, powertrain, self.strategy, demand)
-            pc = path_costs(table, instant_states(table, costs, self.instant), costs)
-            energy_j, shortfall = pc.dc_energy_j, pc.shortfall_w
-            miss = shortfall > table.miss_threshold_w
-        g = self.trace_constraint(cycle, powertrain, miss, shortfall, excused)
-        return energy_j / J_PER_KWH + self.catch_up_kwh(cycle, shortfall), g, miss.sum(axis=1)

@@ -539,7 +539,7 @@ def _account(
         battery_power = battery_power + aux
     empty = np.zeros(0)
     (_, w1, t1), *rest = ops if ops else ((None, empty, empty),)
-    return SimulationResult(
+    result = SimulationResult(
         cycle=cycle, powertrain=kind, dt_s=demand.dt_s, moving=demand.moving, mode=empty,
         omega_mg1_rad_s=empty, torque_mg1_nm=empty, omega_mg2_rad_s=empty, torque_mg2_nm=empty,
         electrical_mg1_w=p1, electrical_mg2_w=p2, motor_loss_w=motor_loss, wheel_power_demand_w=demand_w,

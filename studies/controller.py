@@ -48,7 +48,8 @@ from iotools.cycles import load_cycle
 from solvers.dp import solve_dp
 from solvers.dp_costs import TransitionCosts
 from solvers.objective import resolve_cycle_name
-from solvers.policies import mode_table, run_policy, tune_rule_on_tables
+from solvers.policies import mode_table, run_policy
+from solvers.policy_tuning import tune_rule_on_tables
 from studies.common import StudyContext, StudyResult, pso_design
 from studies.pso_vs_dp import build_objective, run_codesign, run_paper_pso
 

@@ -34,7 +34,8 @@ from iotools.config import (
 from iotools.cycles import load_cycle
 from solvers.dp import evaluate_dp
 from solvers.objective import resolve_cycle_name
-from solvers.policies import run_policy, tune_rule
+from solvers.policies import run_policy
+from solvers.policy_tuning import tune_rule
 from solvers.simulate import simulate_dual, simulate_single
 from studies.common import add_config_flags, add_debug_flag, jsonable, run_cli
 

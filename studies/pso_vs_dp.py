@@ -52,7 +52,9 @@ from solvers.dp_costs import TransitionCosts
 from solvers.dp_states import DEFAULT_SHORTFALL_PENALTY
 from solvers.grid import run_refined_grid
 from solvers.objective import DesignObjective, objective_cycles, resolve_cycle_name
-from solvers.policies import PolicyObjective, run_policy, tune_rule
+from solvers.policies import run_policy
+from solvers.policy_objective import PolicyObjective
+from solvers.policy_tuning import tune_rule
 from solvers.pso import PsoResult, run_pso
 from solvers.simulate import simulate_dual
 from studies.common import StudyContext, StudyResult, pso_design

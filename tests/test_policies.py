@@ -33,7 +33,9 @@ from solvers.codesign import CodesignObjective
 from solvers.dp import solve_dp
 from solvers.dp_costs import MODE_REST, TransitionCosts, is_shift, transition_cost_j
 from solvers.objective import DesignObjective
-from solvers.policies import PolicyObjective, instant_states, mode_table, path_costs, run_policy, tune_rule
+from solvers.policies import instant_states, mode_table, path_costs, run_policy
+from solvers.policy_objective import PolicyObjective
+from solvers.policy_tuning import tune_rule
 from solvers.simulate import simulate_dual
 from studies import evaluate
 
