@@ -48,8 +48,8 @@ def random_designs(n: int, seed: int = 0) -> np.ndarray:
 def design_cycle_ms(n_designs: int, cycle: str, repeat: int) -> float:
     """Wall ms per design for one ``simulate_dual`` call with ``n_designs`` designs (rule-based +
     grid split, battery included)."""
-    vehicle = paper_vehicle()
-    mg1, mg2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
+    vehicle = paper_vehicle(auxiliary_power_w=0.0)  # DESIGN §5: the fixed benchmark set-up
+    mg1, mg2 = make_motor(MG1_SPEC, "param-pm100"), make_motor(MG2_SPEC, "param-pm100")
     d = random_designs(n_designs)
     powertrain = DualMotorPowertrain(mg1, mg2, d[:, 0], d[:, 1], d[:, 2])
     c = load_cycle(cycle)
@@ -72,8 +72,8 @@ def bench_split(quick: bool) -> dict[str, float | None]:
     from solvers import split_programs
     from solvers.split import build_split_problem, solve_split_grid
 
-    vehicle = paper_vehicle()
-    mg1, mg2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
+    vehicle = paper_vehicle(auxiliary_power_w=0.0)  # DESIGN §5: the fixed benchmark set-up
+    mg1, mg2 = make_motor(MG1_SPEC, "param-pm100"), make_motor(MG2_SPEC, "param-pm100")
     cycle = load_cycle("UDDS")
     demand = wheel_demand(cycle, vehicle)
 
@@ -121,8 +121,9 @@ def bench_dp(quick: bool) -> dict[str, float | None]:
     from solvers.dp_costs import TransitionCosts
     from solvers.dp_states import dp_states
 
-    vehicle = paper_vehicle()
-    powertrain = DualMotorPowertrain(make_motor(MG1_SPEC), make_motor(MG2_SPEC), d.k, d.i1, d.i0)
+    vehicle = paper_vehicle(auxiliary_power_w=0.0)  # DESIGN §5: the fixed benchmark set-up
+    mg1, mg2 = make_motor(MG1_SPEC, "param-pm100"), make_motor(MG2_SPEC, "param-pm100")
+    powertrain = DualMotorPowertrain(mg1, mg2, d.k, d.i1, d.i0)
     cycle = load_cycle("UDDS")
     demand = wheel_demand(cycle, vehicle)
     strategy = RuleBasedStrategy()
@@ -217,8 +218,8 @@ def bench_policies(quick: bool) -> dict[str, float | None]:
     thresholds per design (a :class:`~formulations.policies.RuleBank` simulation plus the transition accounting,
     the co-design PSO's evaluation), 50 designs per call; ``tune_rule_s``: tuning the rule for one design on the
     PSO's three cycles (mode tables + ~10³ threshold sets + pattern search)."""
-    vehicle = paper_vehicle()
-    mg1, mg2 = make_motor(MG1_SPEC), make_motor(MG2_SPEC)
+    vehicle = paper_vehicle(auxiliary_power_w=0.0)  # DESIGN §5: the fixed benchmark set-up
+    mg1, mg2 = make_motor(MG1_SPEC, "param-pm100"), make_motor(MG2_SPEC, "param-pm100")
     c = load_cycle("UDDS")
     demand = wheel_demand(c, vehicle)
     strategy = RuleBasedStrategy()
