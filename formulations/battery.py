@@ -29,10 +29,8 @@ class CellData:
     r_chg_ohm: np.ndarray
     capacity_ah: float
     description: str
-    # the cell's terminal-voltage window (V) and the largest C-rate its data were measured at (SimSES Samsung 94 Ah:
-    # resistance tested at 0.25-1.5 C; its datasheet window 2.7-4.15 V); the pack's default limits derive from them
+    # the cell's terminal-voltage window, V (Samsung 94 Ah NMC: 2.7-4.15 V); the pack's default limits derive from it
     voltage_window_v: tuple[float, float] = (2.7, 4.15)
-    max_c_rate: float = 1.5
 
 
 # Physical ranges of a pack (the config schema uses the same bounds): at most 1000 cells in series and 1500 V (the
@@ -89,9 +87,11 @@ class BatteryPack:
         """Operating limits derived from the cell data and the pack.
 
         The SOC window is where the cell's open-circuit voltage stays inside its terminal-voltage window
-        (``voltage_window_v``; the shipped cells' OCV tables lie inside it over SOC 0–1, so the window is [0, 1]);
-        the power limits are the cell's largest tested C-rate at the pack's nominal voltage,
-        ``P = c_max·C_pack·U_nom``.
+        ``[U_lo, U_hi]`` (``voltage_window_v``; the shipped cells' OCV tables lie inside it over SOC 0–1, so the
+        window is [0, 1]). The power limits are where the terminal voltage reaches that window at mid-window SOC
+        (pack values: ``P_dis = U_lo·(U_oc − U_lo)/R_dis``, ``P_chg = U_hi·(U_hi − U_oc)/R_chg``; Rint, eq. (25));
+        for the paper's pack about 460 kW and 330 kW (the cell's resistance data were measured at 0.25–1.5 C,
+        ≈ 78 kW here; the shipped cycles reach 123 kW on US06, so 1.5 C is not the default).
 
         Returns
         -------
@@ -103,8 +103,14 @@ class BatteryPack:
         order = np.argsort(ocv)
         soc_min = float(soc[0]) if ocv[0] >= v_lo else float(np.interp(v_lo, ocv[order], soc[order]))
         soc_max = float(soc[-1]) if ocv[-1] <= v_hi else float(np.interp(v_hi, ocv[order], soc[order]))
-        power = self.cell.max_c_rate * self.capacity_ah * self.nominal_voltage_v
-        return {"soc_min": soc_min, "soc_max": soc_max, "max_discharge_power_w": power, "max_charge_power_w": power}
+        mid = 0.5 * (soc_min + soc_max)
+        u_oc = float(self.ocv_v(mid))
+        u_lo, u_hi = self.n_series * v_lo, self.n_series * v_hi
+        r_dis, r_chg = float(self.resistance_ohm(mid, False)), float(self.resistance_ohm(mid, True))
+        big = MAX_PACK_VOLTAGE_V * MAX_CAPACITY_AH  # an ideal (R = 0) cell: no voltage limit on the power
+        p_dis = u_lo * (u_oc - u_lo) / r_dis if r_dis > 0 and u_oc > u_lo else big
+        p_chg = u_hi * (u_hi - u_oc) / r_chg if r_chg > 0 and u_hi > u_oc else big
+        return {"soc_min": soc_min, "soc_max": soc_max, "max_discharge_power_w": p_dis, "max_charge_power_w": p_chg}
 
     def _resolve_limits(self) -> None:
         defaults = self.default_limits()

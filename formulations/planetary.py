@@ -451,7 +451,7 @@ def coupling_torque_capacity_nm(mg1: MotorModel, mg2: MotorModel, k, i1, omega_c
 
 
 def mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel, coupling_points: int,
-                       need_coupling=None, chunk_elements: int = 400_000) -> np.ndarray:
+                       need_coupling=None, chunk_elements: int = 400_000, single=None) -> np.ndarray:
     """Largest carrier torque of each mode at carrier speed ``omega_c``, N·m: eqs. (1)–(4) at the
     envelopes for MG1 and MG2 mode, :func:`coupling_torque_capacity_nm` for speed coupling.
 
@@ -465,11 +465,15 @@ def mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel, couplin
     mg1, mg2 : MotorModel
         The motors.
     coupling_points : int
-        ω_MG1 grid points of the speed-coupling capacity.
+        ω_MG1 grid points of the speed-coupling capacity (used only with an envelope file, see
+        :func:`coupling_torque_capacity_nm`).
     need_coupling : ndarray of bool, optional
         Where the speed-coupling capacity is needed (default everywhere); elsewhere it is 0.
     chunk_elements : int
-        Entries × grid points per coupling evaluation (bounds the memory; results do not depend on it).
+        Entries × grid points per sampled coupling evaluation (bounds the memory; results do not depend on it).
+    single : tuple of ndarray, optional
+        The single modes' capacities ``(cap_mg1, cap_mg2)`` of :func:`single_mode_capacities_nm` at these
+        arguments, when the caller already has them (they are not recomputed).
 
     Returns
     -------
@@ -479,12 +483,13 @@ def mode_capacities_nm(k, i1, omega_c, mg1: MotorModel, mg2: MotorModel, couplin
     """
     omega_c = np.asarray(omega_c, dtype=float)
     cap = np.zeros((3,) + omega_c.shape)
-    cap[MODE_MG1], cap[MODE_MG2] = single_mode_capacities_nm(k, i1, omega_c, mg1, mg2)
+    cap[MODE_MG1], cap[MODE_MG2] = single_mode_capacities_nm(k, i1, omega_c, mg1, mg2) if single is None else single
     need = np.ones(omega_c.shape, dtype=bool) if need_coupling is None else need_coupling
     kk, ii1 = (np.broadcast_to(a, omega_c.shape)[need] for a in (k, i1))
     wc = omega_c[need]
     dual = np.empty(wc.size)
-    rows = max(1, chunk_elements // coupling_points)
+    sampled = mg1.envelope is not None or mg2.envelope is not None  # else the closed form: no grid, no chunks
+    rows = max(1, chunk_elements // coupling_points) if sampled else max(1, wc.size)
     for start in range(0, wc.size, rows):
         sl = slice(start, start + rows)
         dual[sl] = coupling_torque_capacity_nm(mg1, mg2, kk[sl], ii1[sl], wc[sl], coupling_points)

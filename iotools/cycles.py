@@ -92,8 +92,8 @@ def cycle_path(name: str) -> Path:
     return CYCLES_DIR / key
 
 
-# The paper's cycle names that are not public and stand for a real-road trace (solvers.objective.CYCLE_STAND_INS
-# resolves them; data/configs/study.toml does the same).
+# The paper's cycle names that are not public and stand for a real-road trace (the one definition;
+# solvers.objective resolves them; data/configs/study.toml does the same).
 PAPER_CYCLE_STAND_INS = {"China_CITY": "Zibo_urban"}
 
 

@@ -224,7 +224,9 @@ TABLES: dict[str, TableSpec] = {s.stem: s for s in (
          Column("dual_kwh_paper", L("paper"), ".2f", _DUAL),
          Column("dual_kwh_deviation_pct", L(r"$\Delta$ \%"), "+.1f", _DUAL),
          Column("saving_pct", L("ours"), ".1f", _SAVE),
-         Column("saving_pct_paper", L("paper"), ".1f", _SAVE)),
+         Column("saving_pct_paper", L("paper"), ".1f", _SAVE),
+         Column("single_trace_miss_steps", L("single"), "int", L("Missed steps")),
+         Column("dual_trace_miss_steps", L("dual"), "int", L("Missed steps"))),
         notes=(("note", ""),),
     ),
     TableSpec(

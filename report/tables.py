@@ -23,6 +23,32 @@ from report.latex import (
 from report.registry import Column, TableSpec
 
 LONG_TEXT = 30  # string columns longer than this (at their longest) go to the notes of a generic table
+MISS_MARK = Latex(r"\textsuperscript{\dag}")  # on the label of a row that rests on a missed trace
+
+
+def miss_columns(frame: pd.DataFrame) -> list[str]:
+    """The trace-miss columns of a study's table: ``trace_miss_steps`` and every ``*miss_steps`` column.
+
+    Parameters
+    ----------
+    frame : DataFrame
+        A study's CSV table.
+
+    Returns
+    -------
+    list of str
+        The numeric columns that count missed steps (steps of a simulation whose shortfall exceeds
+        :data:`solvers.simulate.TRACE_MISS_RELATIVE`).
+    """
+    return [c for c in frame.columns if str(c).endswith("miss_steps") and pd.api.types.is_numeric_dtype(frame[c])]
+
+
+def missed_rows(frame: pd.DataFrame) -> pd.Series:
+    """Rows whose numbers rest on a missed trace (any trace-miss column > 0), a boolean Series."""
+    cols = miss_columns(frame)
+    if not cols:
+        return pd.Series(False, index=frame.index)
+    return (frame[cols].fillna(0) > 0).any(axis=1)
 
 
 @dataclass
@@ -152,7 +178,13 @@ def render_table(frame: pd.DataFrame, spec: TableSpec, remarks: list[Latex] | No
     notes: dict[str, str] = {}  # note text -> letter
     rows: list[tuple[str, list[Latex]]] = []
     group = object()
-    for _, record in frame.iterrows():
+    missed = missed_rows(frame)
+    if missed.any():
+        remarks.append(Latex(MISS_MARK + latex_escape(
+            f" {int(missed.sum())} of {len(frame)} rows rest on a simulation that missed the trace (the car fell "
+            f"behind the cycle; steps in column {', '.join(miss_columns(frame))}): their energies cover less than "
+            f"the cycle and are not comparable.")))
+    for index, record in frame.iterrows():
         if spec.group_by and spec.group_by in frame.columns and record[spec.group_by] != group:
             group = record[spec.group_by]
             rows.append(("group", [_text(group)]))
@@ -166,6 +198,8 @@ def render_table(frame: pd.DataFrame, spec: TableSpec, remarks: list[Latex] | No
                 for text in _note_parts(record[col], prefix):
                     letters.append(notes.setdefault(text, _letters(len(notes))))
             cells.append(Latex(",".join(letters)))
+        if missed[index]:
+            cells[0] = Latex(cells[0] + MISS_MARK)
         rows.append(("row", cells))
 
     headers = [c.header for c in columns] + ([Latex("Note")] if has_notes else [])

@@ -31,12 +31,12 @@ from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
 from iotools.components import make_motor
 from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
-from iotools.cycles import load_cycle
+from iotools.cycles import PAPER_CYCLE_STAND_INS, load_cycle
 from solvers.simulate import simulate_dual
 from solvers.trace import judge_trace
 
 PAPER_OBJECTIVE_CYCLES = ("China_CITY", "Zibo_suburban", "UDDS")  # section 3.3.2 (2)
-CYCLE_STAND_INS = {"China_CITY": "Zibo_urban"}  # not public (data/configs/study.toml does the same)
+CYCLE_STAND_INS = PAPER_CYCLE_STAND_INS  # China_CITY is not public (data/configs/study.toml does the same)
 MEASURES = ("terminal", "soc")
 CONSTRAINT_NAMES = ("g19_grade", "g20_adhesion", "g21_top_speed", "g_trace_miss_kwh")
 # Under a tolerance rule a lagging design delivers its missed wheel energy later, while catching up; the objective

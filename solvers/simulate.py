@@ -351,31 +351,33 @@ def simulate_dual(
     if policy is not None:
         need_dual = need_dual | (policy.mode == MODE_DUAL)
     kk, ii1 = np.broadcast_to(k, shape), np.broadcast_to(i1, shape)
-    cap = mode_capacities_nm(k, i1, omega_c, mg1, mg2, strategy.split_points, need_dual)
+    cap = mode_capacities_nm(k, i1, omega_c, mg1, mg2, strategy.split_points, need_dual, single=single)
     # a mode is feasible within its motors' speeds (capacity > 0) and, when driving, if it delivers the demand
     feasible = (cap > 0.0) & np.where(driving[None], cap >= torque_c[None], True)
 
     if policy is None:
-        rank = strategy.fallback_rank()[preferred]  # (n_d, n_s, 3)
-        score = np.where(np.moveaxis(feasible, 0, -1), rank, 99)
-        mode = np.argmin(score, axis=-1)
-        none_ok = ~feasible.any(axis=0)
-        mode = np.where(none_ok & driving, np.argmax(cap, axis=0), np.where(none_ok, preferred, mode))
+        # the first feasible mode in the preferred mode's fallback order, by one table look-up per step: the
+        # feasible set as a 3-bit code, and for each (preferred, code) the feasible mode of least rank
+        code = feasible[MODE_MG1] + 2 * feasible[MODE_MG2].astype(np.intp) + 4 * feasible[MODE_DUAL]
+        mode = _fallback_table(strategy.fallback_rank())[preferred, code]
+        stuck = np.flatnonzero(((code == 0) & driving).ravel())  # no mode delivers: the strongest one
+        if stuck.size:
+            mode.ravel()[stuck] = np.argmax(cap.reshape(3, -1)[:, stuck], axis=0)
     else:
         mode = np.asarray(policy.mode, dtype=int)
 
-    cap_chosen = np.take_along_axis(cap, mode[None], axis=0)[0] * _CAPACITY_MARGIN
+    in1, in2, ind = mode == MODE_MG1, mode == MODE_MG2, mode == MODE_DUAL
+    cap_chosen = np.where(in1, cap[MODE_MG1], np.where(in2, cap[MODE_MG2], cap[MODE_DUAL])) * _CAPACITY_MARGIN
     delivered_c = np.where(driving, np.minimum(torque_c, cap_chosen), 0.0)
     if strategy.regen:
         delivered_c = np.where(torque_c < 0.0, np.maximum(torque_c, -cap_chosen), delivered_c)
 
-    w1 = np.zeros(shape)
-    t1 = np.zeros(shape)
-    w2 = np.zeros(shape)
-    t2 = np.zeros(shape)
-    in1, in2, ind = mode == MODE_MG1, mode == MODE_MG2, mode == MODE_DUAL
-    w1[in1], t1[in1] = (a[in1] for a in np.broadcast_arrays(*mg1_mode(k, omega_c, delivered_c)))
-    w2[in2], t2[in2] = (a[in2] for a in np.broadcast_arrays(*mg2_mode(k, i1, omega_c, delivered_c)))
+    # MG1 carries T_c/(1+k) in MG1 mode and in speed coupling (eq. (2) = eq. (6)), MG2 its eq. (4) torque in MG2
+    # mode and in speed coupling; speeds from eqs. (1) and (3), speed coupling's filled in below
+    w1, t1 = mg1_mode(k, omega_c, delivered_c)
+    w2, t2 = mg2_mode(k, i1, omega_c, delivered_c)
+    w1, t1 = np.where(in1, w1, 0.0), np.where(in2, 0.0, t1)
+    w2, t2 = np.where(in2, w2, 0.0), np.where(in1, 0.0, t2)
     if ind.any():
         problem = build_split_problem(mg1, mg2, kk[ind], ii1[ind], omega_c[ind], delivered_c[ind])
         if policy is None:
@@ -383,8 +385,7 @@ def simulate_dual(
             w1_dual = park_idle_sun(problem.torque_mg1, problem.lo, problem.hi, solution.omega_mg1)
         else:
             w1_dual = np.asarray(policy.omega_mg1_rad_s, dtype=float)[ind]
-        w1[ind], t1[ind] = w1_dual, problem.torque_mg1
-        w2[ind], t2[ind] = problem.mg2_speed(w1_dual), problem.torque_mg2
+        w1[ind], w2[ind] = w1_dual, problem.mg2_speed(w1_dual)
 
     p1 = mg1.electrical_power_w(w1, t1)
     p2 = mg2.electrical_power_w(w2, t2)
@@ -471,6 +472,19 @@ def simulate_single(
     result.omega_mg2_rad_s, result.torque_mg2_nm = zeros, zeros
     result.adhesion_limited = _adhesion_limited(vehicle, demand)
     return result
+
+
+def _fallback_table(rank: np.ndarray) -> np.ndarray:
+    """Mode chosen for each preferred mode and feasible set: ``table[preferred, code]`` (3, 8), ``code`` the sum
+    of ``2**mode`` over the feasible modes; the feasible mode of least ``rank[preferred, mode]``, and the preferred
+    mode itself when none is feasible (code 0)."""
+    table = np.empty((3, 8), dtype=np.intp)
+    for preferred in range(3):
+        table[preferred, 0] = preferred
+        for code in range(1, 8):
+            modes = [m for m in range(3) if code >> m & 1]
+            table[preferred, code] = min(modes, key=lambda m, p=preferred: rank[p, m])
+    return table
 
 
 def _adhesion_limited(vehicle: Vehicle, demand: WheelDemand) -> np.ndarray:

@@ -141,7 +141,12 @@ def polynomial_split(problem: SplitProblem, lo: np.ndarray, hi: np.ndarray) -> n
             root = np.clip(np.clip(np.where(np.isnan(root), left, root), left, right), lo, hi)
             candidates.append(root)
     stack = np.stack(candidates, axis=1)
-    return stack[np.arange(n), np.argmin(problem.loss_w(stack), axis=1)]
+    # the speed-dependent part of L at each candidate (a0 and b0 are the same for all of a step's candidates;
+    # where T = 0 both motors are off, every split costs nothing and any candidate is a minimiser)
+    s1 = np.abs(stack)
+    s2 = np.abs(r[:, None] * (c[:, None] - stack))
+    varying = s1 * (a1[:, None] + s1 * (a2 + s1 * a3)) + s2 * (b1[:, None] + s2 * (b2 + s2 * b3))
+    return stack[np.arange(n), np.argmin(varying, axis=1)]
 
 
 def golden_section(fun, a: np.ndarray, b: np.ndarray, xtol: float) -> np.ndarray:

@@ -139,6 +139,7 @@ def run(ctx: StudyContext) -> StudyResult:
             "saving_pct": entry["saving_pct"], "saving_pct_paper": ref["saving_pct"] if ref else np.nan,
             "single_kwh_deviation_pct": pct_diff(entry["single_kwh"], ref["single_kwh"]) if ref else np.nan,
             "dual_kwh_deviation_pct": pct_diff(entry["dual_kwh"], ref["dual_kwh"]) if ref else np.nan,
+            "single_trace_miss_steps": s["trace_miss"]["steps"], "dual_trace_miss_steps": d["trace_miss"]["steps"],
             "note": _note(name),
         })
     results["motor_model"] = ctx.config.get("motors", "model")  # the model Table 7 used (a non-cycle key)
@@ -155,10 +156,29 @@ def run(ctx: StudyContext) -> StudyResult:
     }
     summary = [
         f"{name}: dual {e['dual_kwh']:.3f} vs single {e['single_kwh']:.3f} kWh, saving {e['saving_pct']:.1f} %"
-        + (f" (paper {e['paper']['saving_pct']:.1f} %)" if "paper" in e else "")
+        + (f" (paper {e['paper']['saving_pct']:.1f} %)" if "paper" in e else "") + miss_remark(e["trace_miss_steps"])
         for name, e in results.items() if name in TABLE7_CYCLES + ("Zibo",)
     ]
     return StudyResult("energy_comparison", results, tables, summary, also=results_also)
+
+
+def miss_remark(steps: dict[str, int]) -> str:
+    """The console's flag on a number that rests on a missed trace.
+
+    Parameters
+    ----------
+    steps : dict of str to int
+        Missed steps per car (e.g. ``{"single": 0, "dual": 49}``).
+
+    Returns
+    -------
+    str
+        ``""`` when no car missed a step, else `` -- MISSED TRACE (single 0, dual 49 steps): not comparable``.
+    """
+    if not any(steps.values()):
+        return ""
+    counts = ", ".join(f"{car} {n}" for car, n in steps.items())
+    return f" -- MISSED TRACE ({counts} steps): not comparable"
 
 
 def _note(name: str) -> str:
@@ -182,7 +202,8 @@ def sensitivity_table(ctx: StudyContext, cycles: dict[str, DriveCycle]) -> pd.Da
                 rs, rd = setup.compare(cycle)
                 s, d = rs.energies_kwh()[0], rd.energies_kwh()[0]
                 rows.append({"motor_model": model, "regen": regen, "cycle": name, "single_kwh": s,
-                             "dual_kwh": d, "saving_pct": saving_pct(s, d)})
+                             "dual_kwh": d, "saving_pct": saving_pct(s, d),
+                             "trace_miss_steps": int(rs.trace_miss_mask()[0].sum() + rd.trace_miss_mask()[0].sum())})
     return pd.DataFrame(rows)
 
 

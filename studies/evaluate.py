@@ -126,6 +126,11 @@ def evaluate_cycle(cfg: Config, cycle: DriveCycle, powertrain: str = "dual", k: 
     soc_init = cfg.get("battery", "soc_init")
     strategy = build_strategy(cfg)
     if powertrain == "single":
+        ignored = [f"--{n}" for n, v in (("k", k), ("i1", i1)) if v is not None]
+        ignored += [f"--strategy {strategy_name}"] if strategy_name != "rule" else []
+        if ignored:
+            raise InputError(f"{', '.join(ignored)}: the single-motor car has no planetary set and no mode choice "
+                             "(it takes only --i0); drop them or use --powertrain dual")
         i0 = i0 if i0 is not None else cfg.get("design", "single_i0")
         result = simulate_single(cycle, vehicle, SingleMotorPowertrain(build_motor(cfg, "baseline"), i0),
                                  regen=strategy.regen, battery=battery, soc_init=soc_init)
@@ -177,7 +182,10 @@ def main(argv: list[str] | None = None) -> int:
         share = summary["mode_share_pct"]
         print(f"  modes (moving time): MG1 {share['mg1']:.1f} %, MG2 {share['mg2']:.1f} %, dual {share['dual']:.1f} %")
     miss = summary["trace_miss"]
-    print(f"  trace misses: {miss['steps']} steps, largest shortfall {miss['max_shortfall_kw']:.2f} kW")
+    causes = ", ".join(f"{name} {n}" for name, n in miss.get("causes", {}).items() if n)
+    print(f"  trace misses: {miss['steps']} steps" + (f" ({causes})" if causes else "")
+          + f", largest shortfall {miss['max_shortfall_kw']:.2f} kW"
+          + (" -- the energies above rest on a missed trace" if miss["steps"] else ""))
     if "dc_energy_kwh" in summary:
         print(f"  {summary['strategy']}: DC-bus energy incl. rotor/shift transitions "
               f"{summary['dc_energy_kwh']:.4f} kWh, "

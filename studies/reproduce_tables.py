@@ -10,9 +10,15 @@ regeneration of every later study of the run (``ctx.config``), unless the user c
 from __future__ import annotations
 
 import argparse
+import contextlib
+import ctypes
+import fcntl
 import importlib
 import json
+import os
 import shutil
+import signal
+import stat
 import sys
 import tempfile
 import time
@@ -89,13 +95,15 @@ def run_studies(ctx: StudyContext, names: list[str], log=print) -> dict[str, Stu
     return ctx.results
 
 
-def write_outputs(out_dir: Path, results: dict[str, StudyResult], run_info: dict | None = None) -> list[Path]:
-    """Write results.json (the studies' keys, their ``also`` keys and ``run``) and ``tables/*.csv``;
-    returns the files written."""
+def write_outputs(out_dir: Path, results: dict[str, StudyResult], run_info: dict | None = None,
+                  kept: dict | None = None) -> list[Path]:
+    """Write results.json (the studies' keys, their ``also`` keys and ``run``; ``kept``: entries carried over from
+    a previous build, below the new ones) and ``tables/*.csv``; returns the files written."""
     tables_dir = out_dir / "tables"
     tables_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    payload = {name: jsonable(r.results) for name, r in results.items()}
+    payload = dict(kept or {})
+    payload.update({name: jsonable(r.results) for name, r in results.items()})
     if run_info is not None:
         payload["run"] = jsonable(run_info)
     for r in results.values():
@@ -111,33 +119,276 @@ def write_outputs(out_dir: Path, results: dict[str, StudyResult], run_info: dict
     return written
 
 
+MANIFEST_NAME = ".reproduce-manifest.json"  # what the suite wrote into --out: the only files it ever replaces
+# folders never written into, whatever the permissions (pseudo-file systems and the root)
+_REFUSED_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM arrived: the run stops, its private folder is removed, nothing changes in --out."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def check_out_dir(out: Path) -> Path:
+    """Validate the output target before any study runs.
+
+    Parameters
+    ----------
+    out : Path
+        The ``--out`` folder (created if absent; its parent must exist or be creatable).
+
+    Returns
+    -------
+    Path
+        The absolute (resolved) folder.
+
+    Raises
+    ------
+    InputError
+        If ``out`` is a file (or another non-folder), ``/``, inside ``/proc``, ``/sys`` or ``/dev``, not writable
+        (or its parent is not, when it does not exist yet), or holds a results.json or manifest that is not a
+        JSON object (an ``--only`` run merges into them).
+    """
+    resolved = Path(os.path.abspath(Path(out).expanduser()))
+    resolved = resolved.resolve() if resolved.exists() else resolved
+    if resolved == Path(resolved.anchor) or any(resolved == r or r in resolved.parents for r in _REFUSED_ROOTS):
+        raise InputError(f"--out {out}: refusing to write the build into {resolved} (choose a folder of your own)")
+    if resolved.exists() and not resolved.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    parent = resolved.parent
+    existing = parent
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError(f"--out {out}: {existing} is not a folder")
+    for folder in ((resolved, parent) if resolved.exists() else (existing,)):
+        if folder.exists() and not os.access(folder, os.W_OK | os.X_OK):
+            raise InputError(f"--out {out}: {folder} is not writable")
+    for name in ("results.json", MANIFEST_NAME):
+        path = resolved / name
+        if path.exists():
+            try:
+                value = json.loads(path.read_text())
+            except (OSError, UnicodeDecodeError, ValueError) as exc:
+                raise InputError(f"--out {out}: {path} cannot be merged into ({type(exc).__name__}: {exc})") from exc
+            if not isinstance(value, dict):
+                raise InputError(f"--out {out}: {path} cannot be merged into (not a JSON object)")
+    return resolved
+
+
+@contextlib.contextmanager
+def out_lock(out: Path):
+    """Hold an exclusive ``fcntl`` lock on ``.<name>.lock`` beside ``out`` for the whole run.
+
+    A second run into the same ``--out`` fails at once with one line (exit 2) instead of waiting: it would
+    otherwise build on results that the first run is about to replace.
+
+    Parameters
+    ----------
+    out : Path
+        The (resolved) output folder.
+
+    Raises
+    ------
+    InputError
+        If another run holds the lock.
+    """
+    out.parent.mkdir(parents=True, exist_ok=True)
+    path = out.parent / f".{out.name}.lock"
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(f"--out {out}: another reproduce_tables run is writing into it (lock {path}); "
+                             "wait for it to finish or choose another --out") from None
+        yield path
+    finally:
+        os.close(fd)  # closing releases the lock
+
+
+def _read_json(path: Path) -> dict:
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def merge_previous(out: Path, staging: Path, results: dict[str, StudyResult]) -> tuple[dict, dict]:
+    """Carry the studies an ``--only`` run did not run over from an existing build in ``out``.
+
+    Parameters
+    ----------
+    out : Path
+        The existing build (may be absent or empty).
+    staging : Path
+        The private folder the new build is written into; the kept studies' tables are copied into its
+        ``tables/``.
+    results : dict
+        The studies that ran (they replace their previous results, tables and ``also`` keys).
+
+    Returns
+    -------
+    tuple of dict
+        The kept ``results.json`` entries (study keys and their ``also`` keys) and the kept studies' manifest
+        entries (``{study: {"tables": [...], "also": [...]}}``).
+    """
+    old = _read_json(out / "results.json")
+    manifest = _read_json(out / MANIFEST_NAME)
+    old_studies = manifest.get("studies")
+    if not isinstance(old_studies, dict):  # a build from before the manifest: its run list and table files
+        ran_before = old.get("run", {}).get("studies", []) if isinstance(old.get("run"), dict) else []
+        old_studies = {name: {"tables": [], "also": []} for name in ran_before if name in STUDIES}
+    kept_payload, kept_manifest = {}, {}
+    for name, entry in old_studies.items():
+        if name in results or name not in STUDIES or name not in old:
+            continue
+        kept_manifest[name] = entry
+        kept_payload[name] = old[name]
+        for key in entry.get("also", []):
+            if key in old:
+                kept_payload[key] = old[key]
+        for stem in entry.get("tables", []):
+            src = out / "tables" / f"{stem}.csv"
+            if src.is_file():
+                (staging / "tables").mkdir(parents=True, exist_ok=True)
+                shutil.copy2(src, staging / "tables" / src.name)
+    return kept_payload, kept_manifest
+
+
+def _user_files(out: Path) -> list[Path]:
+    """Files and folders in ``out`` the suite did not write (per its manifest): they are carried over, never
+    deleted. Without a manifest, every file but the suite's known outputs counts as the user's."""
+    if not out.is_dir():
+        return []
+    manifest = _read_json(out / MANIFEST_NAME)
+    ours = set(manifest.get("files", [])) if isinstance(manifest.get("files"), list) else None
+    known = {"results.json", "report.tex", "report.pdf", "report.log", "report.aux", "report.out", MANIFEST_NAME}
+    found = []
+    for path in sorted(out.rglob("*")):
+        if path.is_dir() and not path.is_symlink():
+            continue
+        rel = path.relative_to(out).as_posix()
+        if ours is not None:
+            if rel not in ours:
+                found.append(path)
+        elif rel not in known and not rel.startswith(("tables/", "figures/")):
+            found.append(path)
+    return found
+
+
+def _carry_over(out: Path, staging: Path, files: list[Path]) -> None:
+    """Hard-link (else copy) the user's files into the new build; the originals stay until the swap."""
+    for src in files:
+        dst = staging / src.relative_to(out)
+        if dst.exists() or dst.is_symlink():  # the suite wrote a file of that name: keep the user's beside it
+            dst = dst.with_name(dst.name + ".user")
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if src.is_symlink():
+            os.symlink(os.readlink(src), dst)
+            continue
+        try:
+            os.link(src, dst)
+        except OSError:
+            shutil.copy2(src, dst)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically swap two paths (Linux ``renameat2(RENAME_EXCHANGE)``); False where unsupported."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    return renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0
+
+
+def swap_in(staging: Path, out: Path) -> None:
+    """Put the finished build in place of ``out`` as a whole (signals held off meanwhile).
+
+    Parameters
+    ----------
+    staging : Path
+        The complete new build (a sibling of ``out``).
+    out : Path
+        The output folder; the previous build ends up in ``staging`` (removed by the caller).
+    """
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        if not out.exists():
+            os.rename(staging, out)
+            os.mkdir(staging)  # the caller removes it
+        elif not _exchange(staging, out):
+            old = staging.with_name(staging.name + "-old")
+            os.rename(out, old)
+            os.rename(staging, out)
+            os.rename(old, staging)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+
+def _raise_interrupted(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the clean-up is not interrupted again
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise Interrupted(signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     names = selected_studies(args.only)
     config = load_config(args.config, args.set + ([f"study.seed={args.seed}"] if args.seed is not None else []))
+    out = check_out_dir(args.out)  # every input and the target are checked before any study runs
     seed = config.get("study", "seed")
-    options = StudyOptions(out_dir=args.out, quick=args.quick, seed=seed, progress=not args.no_progress)
+    log = lambda s: print(s, file=sys.stderr)  # noqa: E731
+    handlers = {sig: signal.signal(sig, _raise_interrupted) for sig in (signal.SIGINT, signal.SIGTERM)}
+    staging = None
+    try:
+        with out_lock(out):
+            # Build into a private sibling folder and swap it in whole at the end: a failed or interrupted run
+            # leaves --out as it was. A failed LaTeX run still delivers the .tex and its log.
+            staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.reproduce-", dir=out.parent))
+            return _run(args, names, config, seed, out, staging, log)
+    except Interrupted as exc:
+        print(f"interrupted ({exc}): nothing changed in {args.out}", file=sys.stderr)
+        return 128 + exc.signum
+    finally:
+        for sig in handlers:  # the clean-up runs to its end
+            signal.signal(sig, signal.SIG_IGN)
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+
+
+def _run(args, names, config, seed, out: Path, staging: Path, log) -> int:
+    options = StudyOptions(out_dir=staging, quick=args.quick, seed=seed, progress=not args.no_progress)
     ctx = StudyContext(options, config=config)
     started = time.perf_counter()
-    log = lambda s: print(s, file=sys.stderr)  # noqa: E731
-    # Build into a temporary folder and move it into place at the end, so that a failed study leaves
-    # no partial output behind. A failed LaTeX run still delivers the .tex and its log.
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".reproduce-", dir=args.out.parent))
+    results = run_studies(ctx, names, log=log)
+    kept_payload, kept_manifest = merge_previous(out, staging, results)
+    studies_now = [n for n in STUDIES if n in results or n in kept_manifest]
+    run_info = {"quick": args.quick, "seed": seed, "studies": studies_now, "last_run": list(results),
+                "config_files": args.config}
+    written = write_outputs(staging, results, run_info, kept=kept_payload)
     report_error = None
     try:
-        ctx.options.out_dir = staging
-        results = run_studies(ctx, names, log=log)
-        run_info = {"quick": args.quick, "seed": seed, "studies": list(results), "config_files": args.config}
-        written = write_outputs(staging, results, run_info)
-        try:
-            written += build_report(staging, pdf=not args.no_pdf, log=log, atlas_dir=args.out / "atlas")
-        except ReportBuildError as exc:
-            report_error = exc
-        _move_into(staging, args.out)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    print(f"wrote {len(written)} files to {args.out}/ in {time.perf_counter() - started:.1f} s")
+        written += build_report(staging, pdf=not args.no_pdf, log=log, atlas_dir=out / "atlas")
+    except ReportBuildError as exc:
+        report_error = exc
+    ours = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file())
+    studies_manifest = dict(kept_manifest)
+    for name, r in results.items():
+        studies_manifest[name] = {"tables": sorted(r.tables), "also": sorted(r.also)}
+    manifest = {"files": [*ours, MANIFEST_NAME], "studies": studies_manifest}
+    (staging / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    _carry_over(out, staging, _user_files(out))
+    staging.chmod(stat.S_IMODE(out.stat().st_mode) if out.exists() else 0o777 & ~_umask())
+    swap_in(staging, out)
+    for sig in (signal.SIGINT, signal.SIGTERM):  # the new build is in place: what is left is printing
+        signal.signal(sig, signal.SIG_IGN)
+    print(f"wrote {len(written)} files to {args.out}/ in {time.perf_counter() - started:.1f} s"
+          + (f" (kept {', '.join(kept_manifest)} from the previous build)" if kept_manifest else ""))
     for r in results.values():
         for line in r.summary:
             print(f"  {r.name}: {line}")
@@ -147,15 +398,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _move_into(staging: Path, out: Path) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    for item in staging.iterdir():
-        target = out / item.name
-        if target.is_dir():
-            shutil.rmtree(target)
-        elif target.exists():
-            target.unlink()
-        shutil.move(str(item), target)
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 if __name__ == "__main__":

@@ -33,6 +33,13 @@ def _csv_cell(name):
 SAMSUNG = _csv_cell("simses_samsung94ah_nmc_cell_25C_1C.csv")
 
 
+def _unlimited_pack() -> BatteryPack:
+    """The paper's pack with power limits far above its Rint maximum U²/(4R) ≈ 700 kW (the recursion alone)."""
+    pack = paper_pack()
+    return BatteryPack(pack.cell, pack.n_series, pack.capacity_ah, pack.nominal_voltage_v,
+                       max_discharge_power_w=1e9, max_charge_power_w=1e9)
+
+
 def _pack_u_r(soc, power, n_s=98, c_cell=94.0, c_pack=145.0, cell=SAMSUNG):
     """Pack OCV and resistance by hand: n_s·OCV_cell, n_s·R_cell·C_cell/C_pack (charge curve if P < 0)."""
     u = n_s * float(np.interp(soc, cell["soc"], cell["ocv_v"]))
@@ -110,7 +117,7 @@ def test_simulate_pack_rejects_bad_initial_soc(soc_init):
 @pytest.mark.parametrize("soc", [0.2, 0.55, 0.9])
 @pytest.mark.parametrize("power", [-60e3, -5e3, 1.0, 20e3, 80e3, 400e3])
 def test_current_is_the_rint_closed_form(soc, power):
-    trace = simulate_pack(paper_pack(), [[power]], [1.0], soc)
+    trace = simulate_pack(_unlimited_pack(), [[power]], [1.0], soc)
     u, r = _pack_u_r(soc, power)
     # one interval: OCV and R at soc_init, I = (U − sqrt(U² − 4RP))/(2R) (same root, other algebra)
     assert float(trace.current_a[0, 0]) == pytest.approx(_current_closed_form(u, r, power), rel=1e-10)
@@ -121,7 +128,7 @@ def test_current_is_the_rint_closed_form(soc, power):
 def test_power_above_matched_load_is_capped_and_flagged():
     u, r = _pack_u_r(0.5, 1.0)
     p_max = u * u / (4 * r)  # maximum deliverable terminal power of a Rint source
-    trace = simulate_pack(paper_pack(), [[1.01 * p_max, 0.99 * p_max]], [1e-6, 1e-6], 0.5)
+    trace = simulate_pack(_unlimited_pack(), [[1.01 * p_max, 0.99 * p_max]], [1e-6, 1e-6], 0.5)
     assert trace.over_limit[0].tolist() == [True, False]
     assert float(trace.current_a[0, 0]) == pytest.approx(u / (2 * r), rel=1e-6)  # capped at the matched-load current
     assert float(trace.current_a[0, 1]) == pytest.approx(_current_closed_form(u, r, 0.99 * p_max), rel=1e-6)
@@ -161,10 +168,13 @@ def test_soc_fixed_point_equals_the_explicit_sequential_loop(seed, n, soc_init):
     n_designs = 3
     power = rng.uniform(-60e3, 80e3, (n_designs, n))
     dt = rng.uniform(0.5, 20.0, n)  # uneven intervals, as on real-road traces
-    trace = simulate_pack(paper_pack(), power, dt, soc_init)
+    trace = simulate_pack(_unlimited_pack(), power, dt, soc_init)
     assert trace.soc.shape == (n_designs, n + 1)
     for d in range(n_designs):
         soc, current = _soc_by_explicit_loop(power[d], dt, soc_init)
+        if soc.max() > 1.0:  # the unbounded loop overcharges: the pack's SOC window applies (test_battery_limits)
+            assert trace.soc[d].max() <= 1.0
+            continue
         # the fixed point converges to the sequential result (tol 1e-13 in SOC)
         np.testing.assert_allclose(trace.soc[d], soc, rtol=0, atol=1e-11)
         np.testing.assert_allclose(trace.current_a[d], current, rtol=1e-9, atol=1e-9)

@@ -22,9 +22,11 @@ from formulations.planetary import (
     carrier_torque_nm,
     coupling_mg2_speed,
     coupling_speed_bounds,
+    coupling_torque_capacity_nm,
     coupling_torques,
     mg1_mode,
     mg2_mode,
+    mode_capacities_nm,
     single_mode_capacities_nm,
     wheel_torque_nm,
 )
@@ -185,3 +187,62 @@ def test_dual_powertrain_broadcasts_and_freezes_designs():
 def test_single_powertrain_rejects_bad_ratio(i0):
     with pytest.raises(InputError):
         SingleMotorPowertrain(MG1, i0)
+
+
+# --------------------------------------------------------------------------- speed-coupling capacity
+def _sampled_capacity(mg1, mg2, k, i1, omega_c, n_points):
+    """max over an ω1 grid of min((1+k)·T1_max(ω1), i1·(1+k)/k·T2_max(ω2)), written out with eq. (5)."""
+    w1 = mg1.spec.max_speed_rad_s * np.linspace(-1.0, 1.0, n_points)[None, :]
+    w2 = (i1[:, None] / k[:, None]) * ((1 + k[:, None]) * omega_c[:, None] - w1)
+    return np.minimum((1 + k[:, None]) * mg1.max_torque_nm(w1),
+                      i1[:, None] * (1 + k[:, None]) / k[:, None] * mg2.max_torque_nm(w2)).max(axis=1)
+
+
+def test_coupling_capacity_hand_values():
+    k, i1 = np.full(3, 2.4), np.full(3, 1.8)
+    # standstill: both plateaus reachable at once (ω1 = ω2 = 0): min(3.4·145, 2.55·190) N·m
+    # c = (1+k)·ω_c = 640 rad/s: both motors on their power hyperbolas, 3.4·(30 + 60) kW / 640 rad/s
+    # c = 1600 rad/s > (k/i1)·ω2_max: MG2 at its maximum speed, MG1 on its hyperbola, 3.4·30 kW / (c − (k/i1)·ω2_max)
+    omega_c = np.array([0.0, 640.0, 1600.0]) / 3.4
+    cap = coupling_torque_capacity_nm(MG1, MG2, k, i1, omega_c)
+    w1_max, reach2 = MG1.spec.max_speed_rad_s, (2.4 / 1.8) * MG2.spec.max_speed_rad_s
+    expected = [min(3.4 * 145.0, 2.55 * 190.0), 3.4 * 90e3 / 640.0, 3.4 * 30e3 / (1600.0 - reach2)]
+    np.testing.assert_allclose(cap, expected, rtol=1e-14)
+    # beyond both maximum speeds together (c > ω1_max + (k/i1)·ω2_max): no capacity
+    c_top = w1_max + reach2
+    assert coupling_torque_capacity_nm(MG1, MG2, 2.4, 1.8, 1.001 * c_top / 3.4)[0] == 0.0
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_coupling_capacity_closed_form_is_the_supremum_and_feasible(seed):
+    rng = np.random.default_rng(seed)
+    n = 200
+    k, i1, omega_c = rng.uniform(1.5, 4.0, n), rng.uniform(0.5, 3.0, n), rng.uniform(-400.0, 600.0, n)
+    cap = coupling_torque_capacity_nm(MG1, MG2, k, i1, omega_c)
+    # never below any sampled ω1 (the grid the capacity was sampled on before, and a 20 001-point one) ...
+    for n_points in (61, 20_001):
+        sampled = _sampled_capacity(MG1, MG2, k, i1, omega_c, n_points)
+        assert np.all(cap >= sampled * (1 - 1e-14))
+        np.testing.assert_array_equal(cap == 0.0, sampled == 0.0)  # the same speed range
+    # ... and exactly the largest feasible torque: just below it eq. (26)'s ω1 interval is non-empty, just above
+    # it is empty (coupling_speed_bounds: the limits at the eq. (6) torques, written independently)
+    pos = cap > 0.0
+    t1, t2 = coupling_torques(k, i1, cap * (1 - 1e-9))
+    assert np.all(coupling_speed_bounds(k, i1, omega_c, t1, t2, MG1, MG2)[2][pos])
+    t1, t2 = coupling_torques(k, i1, cap * (1 + 1e-7))
+    assert not np.any(coupling_speed_bounds(k, i1, omega_c, t1, t2, MG1, MG2)[2][pos])
+
+
+def test_mode_capacities_take_given_single_capacities_and_mask_coupling():
+    k, i1 = np.array([[2.4], [3.0]]), np.array([[1.8], [1.2]])
+    omega_c = np.array([[0.0, 100.0, 300.0], [50.0, 200.0, 400.0]])
+    need = np.array([[True, False, True], [False, True, True]])
+    full = mode_capacities_nm(k, i1, omega_c, MG1, MG2, 61, need)
+    single = single_mode_capacities_nm(k, i1, omega_c, MG1, MG2)
+    np.testing.assert_array_equal(mode_capacities_nm(k, i1, omega_c, MG1, MG2, 61, need, single=single), full)
+    np.testing.assert_array_equal(full[:2], np.stack(single))
+    assert np.all(full[2][~need] == 0.0)
+    kk, ii1 = np.broadcast_to(k, omega_c.shape), np.broadcast_to(i1, omega_c.shape)
+    np.testing.assert_array_equal(full[2][need], coupling_torque_capacity_nm(MG1, MG2, kk[need], ii1[need],
+                                                                             omega_c[need]))

@@ -3,6 +3,8 @@
 * ``solve_split_grid`` against a dense grid of 24 001 speeds per step (it contains the solver's
   61-point grid, as 24 000 is a multiple of 60), with the loss evaluated independently: eq. (6)
   torques and eq. (5) speeds written out here, each motor's own ``loss_w``.
+* ``polynomial_split`` (the exact minimiser for convex models) against hand minimisers, the dense grid and
+  the golden-section refinement it replaced.
 * ``golden_section`` against closed-form minimisers and ``scipy.optimize.minimize_scalar(bounded)``.
 * ``park_idle_sun`` on the three cases of its docstring.
 * the CasADi and CVXPY programs against the grid on a small batch of UDDS-like operating points
@@ -17,10 +19,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
+from formulations.motor import LossCoefficients, MotorModel, evaluate_polynomial
 from formulations.programs.split_problem import build_split_problem
 from iotools.components import make_motor
 from iotools.config import MG1_SPEC, MG2_SPEC
-from solvers.split import golden_section, park_idle_sun, solve_split, solve_split_grid
+from solvers.split import golden_section, park_idle_sun, polynomial_split, solve_split, solve_split_grid
 
 MODELS = {m: (make_motor(MG1_SPEC, m), make_motor(MG2_SPEC, m)) for m in ("param-pm100", "param-pm25", "map-pm25")}
 N_DENSE = 24_001
@@ -98,6 +101,71 @@ def test_grid_split_rejects_bad_options():
         solve_split_grid(problem, n_points=1)
     with pytest.raises(ValueError, match="unknown split method"):
         solve_split(problem, "gurobi")
+
+
+# --------------------------------------------------------------------------- closed form (convex models)
+class _PolynomialMotor(MotorModel):
+    """A convex test motor with given SI loss coefficients (the spec's envelope)."""
+
+    def __init__(self, spec, coefficients):
+        self.spec, self.model_name, self.coefficients = spec, "test-polynomial", coefficients
+
+    def _loss_w(self, speed_abs, torque_nm):
+        return evaluate_polynomial(speed_abs, *self.speed_polynomial(torque_nm))
+
+
+def _coefficients(**terms):
+    names = ("const_w", "torque_sq", "speed", "speed_sq", "speed_cube", "torque_abs", "torque_sq_speed")
+    return LossCoefficients(**{name: terms.get(name, 0.0) for name in names})
+
+
+def test_polynomial_split_hand_minimisers():
+    rng = np.random.default_rng(3)
+    n = 400
+    k, i1 = rng.uniform(1.5, 4.0, n), rng.uniform(0.8, 3.0, n)
+    omega_c, torque_c = rng.uniform(-150.0, 400.0, n), rng.uniform(-300.0, 300.0, n)
+    r, c = i1 / k, (1 + k) * omega_c
+    # quadratic in speed only: L = e1·ω1² + e2·r²·(c − ω1)², minimised at e2·r²·c/(e1 + e2·r²), clipped to [lo, hi]
+    e1, e2 = 0.01, 0.03
+    p = build_split_problem(_PolynomialMotor(MG1_SPEC, _coefficients(speed_sq=e1)),
+                            _PolynomialMotor(MG2_SPEC, _coefficients(speed_sq=e2)), k, i1, omega_c, torque_c)
+    ok = p.feasible
+    w = polynomial_split(p, np.where(ok, p.lo, 0.0), np.where(ok, p.hi, 0.0))
+    np.testing.assert_allclose(w[ok], np.clip(e2 * r**2 * c / (e1 + e2 * r**2), p.lo, p.hi)[ok], rtol=1e-12,
+                               atol=1e-9)
+    # linear in abs(speed): L = 5·abs(ω1) + 2·r·abs(c − ω1) is minimised at a kink: ω1 = 0 when 5 > 2·r, else c
+    p = build_split_problem(_PolynomialMotor(MG1_SPEC, _coefficients(speed=5.0)),
+                            _PolynomialMotor(MG2_SPEC, _coefficients(speed=2.0)), k, i1, omega_c, torque_c)
+    ok = p.feasible
+    w = polynomial_split(p, np.where(ok, p.lo, 0.0), np.where(ok, p.hi, 0.0))
+    np.testing.assert_allclose(w[ok], np.clip(np.where(5.0 > 2.0 * r, 0.0, c), p.lo, p.hi)[ok], rtol=1e-12,
+                               atol=1e-9)
+
+
+@pytest.mark.parametrize("model", ["param-pm100", "param-pm25", "param-epaprius"])
+def test_polynomial_split_beats_dense_grid_and_golden_section(model):
+    # negative carrier speeds and small |c| put the kinks ω1 = 0 and ω1 = c inside [lo, hi]
+    rng = np.random.default_rng(17)
+    n = 600
+    mg1, mg2 = make_motor(MG1_SPEC, model), make_motor(MG2_SPEC, model)
+    k, i1 = rng.uniform(1.5, 4.0, n), rng.uniform(0.8, 3.0, n)
+    omega_c, torque_c = rng.uniform(-60.0, 300.0, n), rng.uniform(-400.0, 400.0, n)
+    p = build_split_problem(mg1, mg2, k, i1, omega_c, torque_c)
+    ok = p.feasible
+    design = tuple(a[ok] for a in (k, i1, omega_c, torque_c))
+    sol = solve_split_grid(p)
+    w = sol.omega_mg1[ok]
+    assert np.all(w >= p.lo[ok]) and np.all(w <= p.hi[ok])
+    loss = _loss_by_hand(p, design, w[:, None])[:, 0]
+    dense = _loss_by_hand(p, design, _dense(p, N_DENSE)).min(axis=1)
+    assert np.all(loss <= dense + 1e-9 * np.maximum(1.0, dense))
+    # the golden-section refinement of the 61-point grid it replaced never does better
+    sub = p.take(ok)
+    grid = _dense(p, 61)
+    best = grid[np.arange(grid.shape[0]), np.argmin(sub.loss_w(grid), axis=1)]
+    step = (p.hi[ok] - p.lo[ok]) / 60
+    golden = golden_section(sub.loss_w, np.maximum(p.lo[ok], best - step), np.minimum(p.hi[ok], best + step), 1e-7)
+    assert np.all(loss <= sub.loss_w(golden) + 1e-9 * np.maximum(1.0, loss))
 
 
 # --------------------------------------------------------------------------- golden section

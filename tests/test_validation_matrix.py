@@ -146,3 +146,16 @@ def test_every_command_has_help(module):
     done = subprocess.run([sys.executable, "-m", f"studies.{module}", "--help"], capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 0 and "usage:" in done.stdout
+
+
+@pytest.mark.parametrize("extra", [["--k", "2.5"], ["--i1", "2"], ["--strategy", "dp"], ["--strategy", "instant"]])
+def test_single_powertrain_refuses_dual_only_options(extra, capsys):
+    """The single-motor car has no planetary set or mode choice: such options are refused, never ignored."""
+    from studies import evaluate
+    from studies.common import run_cli
+
+    with pytest.raises(SystemExit) as info:
+        run_cli(evaluate.main, ["--cycle", "UDDS", "--powertrain", "single", *extra])
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "single-motor car" in err[0]
