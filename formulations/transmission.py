@@ -15,7 +15,7 @@ import numpy as np
 
 from formulations.design import K_BOUNDS, SINGLE_FINAL_DRIVE
 from formulations.errors import InputError
-from formulations.motor import MotorSpec
+from formulations.motor_spec import MotorSpec
 from formulations.planetary import mg1_carrier_ratio, mg2_carrier_ratio
 from formulations.units import grade_pct_to_rad, kmh_to_ms, rad_to_grade_pct
 from formulations.vehicle import Vehicle, road_load_force_n

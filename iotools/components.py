@@ -42,19 +42,10 @@ import pandas as pd
 
 from formulations.battery import CellData
 from formulations.errors import InputError
-from formulations.motor import (
-    LOSS_TERMS,
-    M1_TERMS,
-    IdealMotor,
-    LossGrid,
-    MapMotor,
-    MotorModel,
-    MotorSpec,
-    ParametricMotor,
-    fit_normalised_coefficients,
-    loss_basis,
-    loss_normalisers,
-)
+from formulations.motor import M1_TERMS, IdealMotor, MotorModel, ParametricMotor
+from formulations.motor_losses import LOSS_TERMS, fit_normalised_coefficients, loss_basis, loss_normalisers
+from formulations.motor_maps import LossGrid, MapMotor
+from formulations.motor_spec import MotorSpec
 from formulations.units import rad_s_to_rpm, rpm_to_rad_s
 from iotools.motor_map import read_map_points, read_motor_map, read_torque_envelope
 from iotools.paths import COMPONENTS_DIR

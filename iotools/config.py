@@ -23,7 +23,8 @@ from formulations.battery import MAX_CAPACITY_AH, MAX_N_SERIES, MAX_PACK_VOLTAGE
 from formulations.cycle import TRACE_RULES
 from formulations.design import K_BOUNDS, PlanetaryDesign
 from formulations.errors import InputError
-from formulations.motor import MAP_SCALINGS, MAX_MOTOR_POWER_W, MAX_MOTOR_SPEED_RPM, MAX_MOTOR_TORQUE_NM, MotorSpec
+from formulations.motor_maps import MAP_SCALINGS
+from formulations.motor_spec import MAX_MOTOR_POWER_W, MAX_MOTOR_SPEED_RPM, MAX_MOTOR_TORQUE_NM, MotorSpec
 from formulations.policies import POLICY_NAMES, InstantPolicy, TunedRule
 from formulations.strategy import MAX_SPLIT_POINTS, SPLIT_METHODS, RuleBasedStrategy
 from formulations.units import W_PER_KW

@@ -58,7 +58,8 @@ from scipy.interpolate import LinearNDInterpolator
 from scipy.spatial import QhullError
 
 from formulations.errors import InputError
-from formulations.motor import LossGrid, TorqueEnvelope, bilinear
+from formulations.motor_maps import LossGrid, bilinear
+from formulations.motor_spec import TorqueEnvelope
 from formulations.units import rad_s_to_rpm, rpm_to_rad_s
 from iotools.csv_table import read_csv_strings
 

@@ -106,7 +106,8 @@ from scipy.interpolate import RegularGridInterpolator
 from scipy.optimize import least_squares
 
 from formulations.errors import InputError
-from formulations.motor import LOSS_TERMS, MotorModel, ParametricMotor
+from formulations.motor import MotorModel, ParametricMotor
+from formulations.motor_losses import LOSS_TERMS
 from formulations.planetary import DualMotorPowertrain
 from formulations.units import W_PER_KW
 from iotools.components import MOTOR_MODELS, make_motor

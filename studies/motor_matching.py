@@ -34,7 +34,7 @@ import pandas as pd
 
 from formulations.cycle_statistics import band_speeds_kmh
 from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
-from formulations.motor import torque_at_power_nm
+from formulations.motor_spec import torque_at_power_nm
 from formulations.programs.sizing import solve_mg1_torque
 from formulations.transmission import (
     mg1_max_grade_pct,

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from formulations.motor import MotorSpec
+from formulations.motor_spec import MotorSpec
 from formulations.programs import sizing as programs
 from formulations.units import W_PER_KW, j_to_kwh
 from formulations.vehicle import BatterySizing, Vehicle, round_up, size_battery, size_power

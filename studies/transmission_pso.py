@@ -29,7 +29,7 @@ import pandas as pd
 
 from formulations.demand import wheel_demand
 from formulations.design import K_BOUNDS, PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, PlanetaryDesign
-from formulations.motor import MotorSpec
+from formulations.motor_spec import MotorSpec
 from formulations.planetary import DualMotorPowertrain
 from formulations.programs.sizing import solve_mg1_ratio_interval, solve_ratio_interval
 from formulations.transmission import (

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from formulations.battery import BatteryPack
 from formulations.errors import InputError
-from formulations.motor import RATED_POWER_TOLERANCE, MotorSpec
+from formulations.motor_spec import RATED_POWER_TOLERANCE, MotorSpec
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import rpm_to_rad_s
 from iotools.components import load_cell

@@ -17,15 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from formulations.errors import InputError
-from formulations.motor import (
-    LossCoefficients,
-    MotorSpec,
-    envelope_constraint_values,
-    evaluate_polynomial,
-    max_torque_nm,
-    speed_polynomial,
-    torque_at_power_nm,
-)
+from formulations.motor_losses import LossCoefficients, evaluate_polynomial, speed_polynomial
+from formulations.motor_spec import MotorSpec, envelope_constraint_values, max_torque_nm, torque_at_power_nm
 from iotools.components import MOTOR_MODELS, make_motor
 from iotools.config import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 

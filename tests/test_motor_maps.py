@@ -18,7 +18,8 @@ import pandas as pd
 import pytest
 
 from formulations.errors import InputError
-from formulations.motor import MapMotor, MotorSpec
+from formulations.motor_maps import MapMotor
+from formulations.motor_spec import MotorSpec
 from formulations.programs.split import motors_supported
 from iotools.components import (
     DONORS,

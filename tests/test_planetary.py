@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.errors import InputError
-from formulations.motor import max_torque_nm
+from formulations.motor_spec import max_torque_nm
 from formulations.planetary import (
     DualMotorPowertrain,
     SingleMotorPowertrain,

@@ -13,7 +13,8 @@ import pytest
 
 from formulations.design import PRIMARY_DESIGN
 from formulations.errors import InputError
-from formulations.motor import envelope_constraint_values, evaluate_polynomial
+from formulations.motor_losses import evaluate_polynomial
+from formulations.motor_spec import envelope_constraint_values
 from formulations.transmission import constraint_values, is_feasible
 from iotools.components import make_motor
 from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle

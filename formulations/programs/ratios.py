@@ -27,11 +27,9 @@ import numpy as np
 from formulations.cycle import DriveCycle
 from formulations.design import K_BOUNDS, PlanetaryDesign
 from formulations.errors import InputError
-from formulations.motor import (
-    ParametricMotor,
-    envelope_constraint_values,
-    evaluate_polynomial,
-)
+from formulations.motor import ParametricMotor
+from formulations.motor_losses import evaluate_polynomial
+from formulations.motor_spec import envelope_constraint_values
 from formulations.planetary import (
     MODE_DUAL,
     MODE_MG1,

@@ -22,7 +22,7 @@ import cvxpy as cp
 from cvxpy.constraints import Inequality
 
 from formulations.errors import InputError
-from formulations.motor import MotorSpec
+from formulations.motor_spec import MotorSpec
 from formulations.transmission import (
     _traction_per_torque,
     adhesion_force_n,

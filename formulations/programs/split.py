@@ -25,7 +25,8 @@ import cvxpy as cp
 import numpy as np
 
 from formulations.errors import InputError
-from formulations.motor import MotorModel, evaluate_polynomial
+from formulations.motor import MotorModel
+from formulations.motor_losses import evaluate_polynomial
 from formulations.planetary import coupling_mg2_speed
 from formulations.programs import IPOPT_BASE
 from formulations.programs.split_problem import SplitProblem
