@@ -281,7 +281,7 @@ def bench_gpx(quick: bool) -> dict[str, float | None]:
     folder, best of 3 reads (1 with ``--quick``). ``gpx_read_points``: the points read."""
     import tempfile
 
-    from iotools.gps_readers import read_gpx
+    from iotools.gpx import read_gpx
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "synthetic.gpx"

@@ -14,8 +14,8 @@ from formulations.cycle import DriveCycle, validate_trace
 from formulations.errors import InputError
 from iotools import real_road
 from iotools.csv_table import read_csv_header, read_csv_strings
-from iotools.gps_readers import numeric_time_s
 from iotools.log_pipeline import log_to_cycle
+from iotools.log_times import numeric_time_s
 from iotools.paths import CYCLES_DIR
 
 REQUIRED_COLUMNS = ("time_s", "speed_kmh")

@@ -17,8 +17,6 @@ method, filter, repairs, the distance before and after (``distance_before_m``, `
 from __future__ import annotations
 
 import math
-import numbers
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,17 +24,22 @@ import numpy as np
 from formulations.cycle import MAX_ACCEL_MS2, MAX_SPEED_KMH, DriveCycle, validate_trace
 from formulations.errors import InputError
 from formulations.units import kmh_to_ms, ms_to_kmh
-from iotools.gps_readers import SPEED_COLUMNS, LogRecords, read_log
+from iotools.gps_readers import SPEED_COLUMNS, read_log
+from iotools.log_records import LogRecords
+from iotools.log_repair import (
+    DEFAULT_DEHOLD_STOP_KMH,
+    DEFAULT_MAX_JUMP_SPEED_KMH,
+    DEFAULT_STOP_SPEED_KMH,
+    EARTH_RADIUS_M,
+    FixRepair,
+    dehold,
+    haversine_m,
+    moving_average,
+    odd_window,
+    repair_fixes,
+)
 
-EARTH_RADIUS_M = 6371008.8  # IUGG mean Earth radius R1 = (2a + b)/3 of the WGS 84 ellipsoid, m
-
-DEFAULT_STOP_SPEED_KMH = 15.0  # held fixes after a slower step are a genuine stop
-DEFAULT_MAX_JUMP_SPEED_KMH = 250.0  # an apparent speed above this between fixes is a jump (outage)
-DEFAULT_DEHOLD_STOP_KMH = 0.5  # runs of logged speed below this are stops (kept flat by de-hold)
 DEFAULT_SMOOTH_S = 5  # centred moving average window, samples at 1 Hz
-# The longest window accepted, s: 10 minutes already averages a whole urban trip into one speed (the stand-ins use
-# 3 s, the default is 5 s); a longer one is a typo (1e12 would ask for a 7 TiB padded array), not a filter.
-MAX_SMOOTH_S = 600.0
 # A position log in which more than this share of the steps between fixes are implausible jumps (apparent speed
 # above max_jump_speed_kmh) is refused: the repair is for occasional outages and gaps, and dropping the distance
 # of most steps would leave a cycle near standstill (a steady 288 km/h track became an all-zero cycle).
@@ -44,229 +47,6 @@ MAX_JUMP_STEP_SHARE = 0.25
 # The longest log turned into one 1 Hz cycle, s: 31 days is 2.7 million samples (~21 MB per array); a longer span
 # is a wrong time stamp or unit (a year 0000 record asked for a 1.8 TiB grid), or several drives that belong apart.
 MAX_LOG_DURATION_S = 31 * 86400.0
-
-
-def haversine_m(lat1_deg, lon1_deg, lat2_deg, lon2_deg) -> np.ndarray:
-    """Great-circle (haversine) distance between points on a sphere of radius :data:`EARTH_RADIUS_M`.
-
-    The radius is 6 371 008.8 m, the IUGG mean Earth radius R1 of WGS 84.
-
-    Parameters
-    ----------
-    lat1_deg, lon1_deg : array_like
-        Latitude and longitude of the first points, degrees.
-    lat2_deg, lon2_deg : array_like
-        Latitude and longitude of the second points, degrees; all four broadcast together.
-
-    Returns
-    -------
-    ndarray
-        Distance, m, of the broadcast shape of the inputs.
-    """
-    p1, p2 = np.radians(lat1_deg), np.radians(lat2_deg)
-    dphi = p2 - p1
-    dlam = np.radians(np.asarray(lon2_deg) - np.asarray(lon1_deg))
-    h = np.sin(0.5 * dphi) ** 2 + np.cos(p1) * np.cos(p2) * np.sin(0.5 * dlam) ** 2
-    return 2.0 * EARTH_RADIUS_M * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0)))
-
-
-
-# --------------------------------------------------------------------------- processing
-@dataclass(frozen=True)
-class FixRepair:
-    """Result of :func:`repair_fixes`: which fixes are kept and what was repaired."""
-
-    keep: np.ndarray  # bool per fix
-    restart: np.ndarray  # bool per fix: a kept fix after a discontinuity (its step distance is not counted)
-    held_fixes: int  # fixes identical to the last kept fix while moving (treated as missing)
-    outages: int  # runs of held fixes (each one outage)
-    longest_gap_s: float  # longest time between consecutive kept fixes (outages and logging gaps)
-    jumps: int  # fixes dropped for an implausible apparent speed
-    stop_fixes: int  # fixes identical to the last kept fix after slowing down (genuine stop)
-    discontinuities: int  # jumps to a position the track then goes on from (a gap in the log)
-    discontinuity_m: float  # the distance of those jumps, not counted
-
-
-def repair_fixes(
-    time_s: np.ndarray,
-    lat_deg: np.ndarray,
-    lon_deg: np.ndarray,
-    *,
-    stop_speed_kmh: float = DEFAULT_STOP_SPEED_KMH,
-    max_jump_speed_kmh: float = DEFAULT_MAX_JUMP_SPEED_KMH,
-) -> FixRepair:
-    """Decide, in one forward pass, which GPS fixes to keep (held-fix / outage / jump repair).
-
-    Parameters
-    ----------
-    time_s : ndarray
-        Time of each fix, s, strictly increasing, shape (n_fixes,).
-    lat_deg, lon_deg : ndarray
-        Position of each fix, degrees, shape (n_fixes,).
-    stop_speed_kmh : float
-        A fix identical to the last kept fix is a genuine stop if the step speed into it was below this, km/h.
-    max_jump_speed_kmh : float
-        An apparent speed above this from the last kept fix is an implausible jump, km/h; must exceed
-        ``stop_speed_kmh``.
-
-    Returns
-    -------
-    FixRepair
-        The kept fixes, the restarts after discontinuities, and the repair counts.
-
-    Notes
-    -----
-    Each fix is judged against the last kept fix (the rule of data/real_road/README.md). A fix identical
-    to it is a genuine stop if the step speed into the last kept fix was below ``stop_speed_kmh``, otherwise
-    a missing fix (frozen receiver, tunnel); the log starts as if from a stop. A fix whose apparent speed
-    from the last kept fix exceeds ``max_jump_speed_kmh`` is treated as an outage:
-
-    - an isolated outlier (away and straight back) is dropped;
-    - after a "stop" of identical fixes from which the jump becomes plausible, that stop was a frozen fix
-      and its fixes become missing;
-    - a jump that no outage explains and from which the track goes on is a discontinuity of the log (fixes
-      lost with their time stamps): its distance is not counted (``discontinuity_m``).
-
-    Missing fixes are dropped, so the cumulative distance is later interpolated linearly in time across them.
-    """
-    if not (stop_speed_kmh >= 0 and max_jump_speed_kmh > stop_speed_kmh):
-        raise InputError(
-            f"need 0 ≤ stop_speed_kmh < max_jump_speed_kmh, got {stop_speed_kmh:g} and {max_jump_speed_kmh:g}"
-        )
-    n = time_s.size
-    keep = np.zeros(n, dtype=bool)
-    keep[0] = True
-    restart = np.zeros(n, dtype=bool)
-    skipped_m = 0.0
-    stop_ms, jump_ms = kmh_to_ms(stop_speed_kmh), kmh_to_ms(max_jump_speed_kmh)
-
-    def speed(a: int, b: int) -> float:
-        return float(haversine_m(lat_deg[a], lon_deg[a], lat_deg[b], lon_deg[b])) / (time_s[b] - time_s[a])
-
-    last, v_in = 0, 0.0  # the log starts as if from a stop: identical first fixes are standstill
-    run_start = 0  # first kept fix of the run of identical kept fixes that ends at ``last``
-    held = outages = jumps = stops = 0
-    in_outage = False
-    for i in range(1, n):
-        if lat_deg[i] == lat_deg[last] and lon_deg[i] == lon_deg[last]:
-            if v_in < stop_ms:
-                keep[i], last, v_in, in_outage = True, i, 0.0, False
-                stops += 1
-            else:
-                held += 1
-                outages += not in_outage
-                in_outage = True
-            continue
-        v = speed(last, i)
-        if v > jump_ms:
-            if i + 1 < n and speed(last, i + 1) <= jump_ms and speed(i, i + 1) > jump_ms:
-                jumps += 1  # an isolated outlier: away and straight back
-                continue
-            if run_start < last and speed(run_start, i) <= jump_ms:
-                # the "stop" before an impossible jump was a frozen fix: its fixes become missing
-                reclassified = last - run_start
-                keep[run_start + 1 : last + 1] = False
-                stops -= reclassified
-                held += reclassified
-                outages += 1
-                last = run_start
-                v = speed(last, i)
-            else:
-                # the track goes on from the new position: a gap in the log (fixes lost with their time
-                # stamps); the jump's distance is not counted, as no speed can be assigned to it
-                restart[i] = True
-                skipped_m += float(haversine_m(lat_deg[last], lon_deg[last], lat_deg[i], lon_deg[i]))
-                keep[i], last, run_start, v_in, in_outage = True, i, i, 0.0, False
-                continue
-        keep[i], last, run_start, v_in, in_outage = True, i, i, v, False
-    kept_t = time_s[keep]
-    longest = float(np.max(np.diff(kept_t))) if kept_t.size > 1 else 0.0
-    return FixRepair(keep, restart, held, outages, longest, jumps, stops, int(restart.sum()), skipped_m)
-
-
-def moving_average(values: np.ndarray, window: float) -> np.ndarray:
-    """Smooth a 1 Hz trace with a centred moving average.
-
-    Parameters
-    ----------
-    values : ndarray
-        The samples (e.g. speed, km/h), shape (n,).
-    window : float
-        Window length in samples (s at 1 Hz), rounded up to an odd count; 0 or 1 switches the filter off.
-
-    Returns
-    -------
-    ndarray
-        The smoothed samples, shape (n,); a copy of ``values`` when the filter is off or ``n < 2``.
-
-    Raises
-    ------
-    InputError
-        If ``window`` is negative or not finite.
-
-    Notes
-    -----
-    The ends are padded by repeating the end value. The filter keeps speeds ≥ 0 and stops of more than
-    ``window`` samples at exactly 0, and changes the distance only through the end padding.
-    """
-    n = _odd_window(window)
-    values = np.asarray(values, dtype=float)
-    if n <= 1 or values.size < 2:
-        return values.copy()
-    h = n // 2
-    padded = np.pad(values, h, mode="edge")
-    c = np.concatenate([[0.0], np.cumsum(padded)])
-    return (c[n:] - c[:-n]) / n
-
-
-def _odd_window(window: float) -> int:
-    """The moving-average window in samples: ``window`` rounded up to an odd count (0 stays 0)."""
-    if not (isinstance(window, numbers.Real) and not isinstance(window, bool) and 0 <= window <= MAX_SMOOTH_S):
-        raise InputError(f"smoothing window (smooth_s, --smooth-s) must be a number in [0, {MAX_SMOOTH_S:g}] s "
-                         f"(samples at 1 Hz), got {window!r}")
-    n = int(math.ceil(window))
-    return n + 1 if n > 0 and n % 2 == 0 else n
-
-
-def dehold(
-    time_s: np.ndarray, speed_kmh: np.ndarray, *, stop_speed_kmh: float = DEFAULT_DEHOLD_STOP_KMH
-) -> tuple[np.ndarray, int]:
-    """Replace sample-and-hold runs by linear interpolation between the first samples of the runs.
-
-    Each run of identical consecutive values is taken as fresh when it first appears. Runs with a value below
-    ``stop_speed_kmh`` keep their last sample as well (a stop stays flat); the last sample of the log is
-    always kept.
-
-    Parameters
-    ----------
-    time_s : ndarray
-        Sample times, s, increasing, shape (n,).
-    speed_kmh : ndarray
-        Logged speed, km/h, shape (n,).
-    stop_speed_kmh : float
-        Runs below this speed, km/h, are stops.
-
-    Returns
-    -------
-    speed_kmh : ndarray
-        The de-held speed at ``time_s``, km/h, shape (n,).
-    replaced : int
-        Number of held samples replaced by interpolation.
-
-    Raises
-    ------
-    InputError
-        If ``stop_speed_kmh`` is negative or not finite.
-    """
-    if not (math.isfinite(stop_speed_kmh) and stop_speed_kmh >= 0):
-        raise InputError(f"de-hold: stop_speed_kmh must be a finite number ≥ 0 km/h, got {stop_speed_kmh!r}")
-    v = np.asarray(speed_kmh, dtype=float)
-    first = np.concatenate([[True], v[1:] != v[:-1]])
-    last = np.concatenate([v[1:] != v[:-1], [True]])
-    knots = first | (last & (v < stop_speed_kmh))
-    knots[-1] = True
-    out = np.interp(time_s, time_s[knots], v[knots])
-    return out, int((~knots).sum())
 
 
 def _grid(time_s: np.ndarray, records: LogRecords) -> np.ndarray:
@@ -288,7 +68,7 @@ def _max_accel(time_s: np.ndarray, speed_kmh: np.ndarray) -> float:
 
 
 def _filter_name(smooth_s: float) -> str:
-    n = _odd_window(smooth_s)
+    n = odd_window(smooth_s)
     return "no smoothing" if n <= 1 else f"centred moving average, {n} samples at 1 Hz (ends padded with the end value)"
 
 

@@ -19,7 +19,8 @@ import numpy as np
 from formulations.cycle import DriveCycle
 from formulations.errors import InputError
 from iotools.cycles import load_cycle
-from iotools.log_pipeline import DEFAULT_MAX_JUMP_SPEED_KMH, DEFAULT_SMOOTH_S, MAX_SMOOTH_S, log_to_cycle
+from iotools.log_pipeline import DEFAULT_SMOOTH_S, log_to_cycle
+from iotools.log_repair import DEFAULT_MAX_JUMP_SPEED_KMH, MAX_SMOOTH_S
 from iotools.writers import check_output_path, write_text_atomic
 from studies.common import add_debug_flag, run_cli
 

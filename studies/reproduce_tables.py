@@ -28,6 +28,7 @@ from formulations.errors import InputError
 from iotools.config import load_config
 from report.build import build as build_report
 from report.compile import ReportBuildError
+from report.tables import miss_columns, missed_rows
 from studies.common import (
     StudyContext,
     StudyOptions,
@@ -392,10 +393,34 @@ def _run(args, names, config, seed, out: Path, staging: Path, log) -> int:
     for r in results.values():
         for line in r.summary:
             print(f"  {r.name}: {line}")
+        for line in miss_lines(r):
+            print(f"  {r.name}: {line}")
     if report_error is not None:
         print(f"error: report: {report_error} (report.tex and its log are in {args.out}/)", file=sys.stderr)
         return 1
     return 0
+
+
+def miss_lines(result: StudyResult) -> list[str]:
+    """The console's flag on a study's tables whose rows rest on a missed trace.
+
+    Parameters
+    ----------
+    result : StudyResult
+        A study's result (its tables are checked for ``*miss_steps`` columns > 0).
+
+    Returns
+    -------
+    list of str
+        One line per such table, e.g. ``MISSED TRACE in tables/table7_energy.csv: 8 of 8 rows (...)``.
+    """
+    lines = []
+    for stem, frame in result.tables.items():
+        missed = missed_rows(frame)
+        if missed.any():
+            lines.append(f"MISSED TRACE in tables/{stem}.csv: {int(missed.sum())} of {len(frame)} rows rest on a "
+                         f"simulation that fell behind the cycle (columns {', '.join(miss_columns(frame))})")
+    return lines
 
 
 def _umask() -> int:

@@ -30,16 +30,8 @@ from formulations.errors import InputError
 from iotools import real_road
 from iotools.cycles import load_cycle
 from iotools.gps_readers import read_log
-from iotools.log_pipeline import (
-    EARTH_RADIUS_M,
-    cycle_from_fixes,
-    cycle_from_speed_log,
-    dehold,
-    haversine_m,
-    log_to_cycle,
-    moving_average,
-    repair_fixes,
-)
+from iotools.log_pipeline import cycle_from_fixes, cycle_from_speed_log, log_to_cycle
+from iotools.log_repair import EARTH_RADIUS_M, dehold, haversine_m, moving_average, repair_fixes
 from iotools.paths import REAL_ROAD_DIR
 
 RAW = REAL_ROAD_DIR / "raw"
@@ -221,7 +213,7 @@ def test_repair_discontinuity_is_not_counted():
 
 
 def read_log_from_arrays(t, lat, lon):
-    from iotools.gps_readers import LogRecords
+    from iotools.log_records import LogRecords
 
     return LogRecords("synthetic", t, tuple(f"line {i + 2}" for i in range(t.size)), lat, lon)
 

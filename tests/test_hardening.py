@@ -33,8 +33,10 @@ from iotools.config import (
     read_toml,
 )
 from iotools.cycles import load_cycle, read_cycle_csv
-from iotools.gps_readers import read_barefoot_json, read_csv_log, read_gpx, read_log
-from iotools.log_pipeline import MAX_SMOOTH_S, log_to_cycle, moving_average
+from iotools.gps_readers import read_barefoot_json, read_csv_log, read_log
+from iotools.gpx import read_gpx
+from iotools.log_pipeline import log_to_cycle
+from iotools.log_repair import MAX_SMOOTH_S, moving_average
 from iotools.paths import REAL_ROAD_DIR
 from iotools.writers import check_output_path, write_text_atomic
 from studies import evaluate, import_gps, log_stats

@@ -167,7 +167,8 @@ def tex_tables(tex: str) -> dict[str, tuple[list[str], list[list[str]]]]:
     pattern = r"% table from tables/(.*?)\.csv\n% columns: (.*?)\n.*?\\midrule\n(.*?)\\bottomrule"
     for m in re.finditer(pattern, tex, re.S):
         rows = [
-            [c.strip() for c in re.split(r"(?<!\\)&", line.rstrip().removesuffix(r"\\"))]
+            [c.strip().removesuffix(r"\textsuperscript{\dag}")  # the mark of a row resting on a missed trace
+             for c in re.split(r"(?<!\\)&", line.rstrip().removesuffix(r"\\"))]
             for line in m.group(3).splitlines() if line.strip() and not line.startswith(r"\multicolumn")
         ]
         out[_unescape(m.group(1))] = ([_unescape(c) for c in m.group(2).split(" | ")], rows)

@@ -31,4 +31,5 @@ def test_a_heavy_car_shows_its_misses_in_table7_the_report_and_the_console(tmp_p
     tex = (out / "report.tex").read_text()
     assert r"UDDS\textsuperscript{\dag}" in tex and "missed the trace" in tex
     console = capsys.readouterr().out
-    assert "UDDS: dual" in console and "MISSED TRACE" in console
+    assert "UDDS: dual" in console and "MISSED TRACE (single" in console
+    assert "MISSED TRACE in tables/table7_energy.csv: 8 of 8 rows" in console
