@@ -34,6 +34,25 @@ M1_TERMS = ("C", "kc", "ki", "kw")
 
 # --------------------------------------------------------------------------- models
 def checked_loss_scale(loss_scale, name: str) -> float:
+    """A model's loss multiplier, checked.
+
+    Parameters
+    ----------
+    loss_scale : float
+        Multiplier of the model's loss, ≥ 0 (1 = the donor's level).
+    name : str
+        The model's name, for the message.
+
+    Returns
+    -------
+    float
+        ``loss_scale`` as a float.
+
+    Raises
+    ------
+    InputError
+        If it is not a finite number ≥ 0.
+    """
     if not (isinstance(loss_scale, (int, float)) and math.isfinite(loss_scale) and loss_scale >= 0):
         raise InputError(f"motor model {name}: loss_scale must be a number ≥ 0, got {loss_scale!r}")
     return float(loss_scale)

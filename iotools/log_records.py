@@ -69,6 +69,23 @@ class LogRecords:
 
 # --------------------------------------------------------------------------- reader helpers
 def read_text(path: Path) -> str:
+    """A log file's text (UTF-8, a BOM dropped).
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+
+    Returns
+    -------
+    str
+        Its content.
+
+    Raises
+    ------
+    InputError
+        If it is not UTF-8 text or cannot be read (one line, with the reason).
+    """
     try:
         return path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -85,7 +102,20 @@ def _one_line(exc: BaseException) -> str:
 
 
 def short_repr(value: object, limit: int = 60) -> str:
-    """``repr`` of a value cut to ``limit`` characters (deeply nested or long values stay one short line)."""
+    """``repr`` of a value cut to ``limit`` characters (deeply nested or long values stay one short line).
+
+    Parameters
+    ----------
+    value : object
+        Any value.
+    limit : int
+        Largest length of the result, characters.
+
+    Returns
+    -------
+    str
+        The (cut) representation.
+    """
     try:
         text = repr(value)
     except RecursionError:
@@ -95,6 +125,29 @@ def short_repr(value: object, limit: int = 60) -> str:
 
 
 def numeric_column(path: Path, frame: pd.DataFrame, column: str, where: tuple[str, ...]) -> np.ndarray:
+    """A column of a log read as strings, as finite numbers.
+
+    Parameters
+    ----------
+    path : Path
+        The file, for messages.
+    frame : DataFrame
+        The log as strings.
+    column : str
+        The column.
+    where : tuple of str
+        Each row's place in the file (e.g. ``"line 17"``).
+
+    Returns
+    -------
+    ndarray
+        The values (in the column's own unit).
+
+    Raises
+    ------
+    InputError
+        At the first empty or non-finite value, naming its line and the column.
+    """
     raw = frame[column].str.strip()
     values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
     bad = ~np.isfinite(values)
@@ -122,7 +175,37 @@ def finish_records(
     start_time: str = "",
     notes: dict | None = None,
 ) -> LogRecords:
-    """Common checks: value ranges, time order (exact duplicate records dropped), at least two records."""
+    """The checks every reader shares, then the records.
+
+    Parameters
+    ----------
+    path : Path
+        The file, for messages.
+    stamps : ndarray
+        Time of each record, s (any origin).
+    where : tuple of str
+        Each record's place in the file.
+    time_label, lat_label, lon_label, speed_label : str
+        What the time/latitude/longitude/speed values are called in the file (column or element).
+    lat, lon : ndarray, optional
+        Positions, degrees.
+    speed_kmh : ndarray, optional
+        Logged speed, km/h.
+    speed_column, start_time : str
+        The speed column used and the first record's time stamp as written.
+    notes : dict, optional
+        What the reader noted (e.g. the time unit).
+
+    Returns
+    -------
+    LogRecords
+        Time from the first record, exact duplicate records dropped (counted in ``notes``).
+
+    Raises
+    ------
+    InputError
+        Values out of range, time not increasing, or fewer than two records.
+    """
     notes = dict(notes or {})
     n = stamps.size
     if n == 0:

@@ -210,7 +210,23 @@ def moving_average(values: np.ndarray, window: float) -> np.ndarray:
 
 
 def odd_window(window: float) -> int:
-    """The moving-average window in samples: ``window`` rounded up to an odd count (0 stays 0)."""
+    """The moving-average window in samples: ``window`` rounded up to an odd count (0 stays 0).
+
+    Parameters
+    ----------
+    window : float
+        Window, samples at 1 Hz (s), in [0, :data:`MAX_SMOOTH_S`].
+
+    Returns
+    -------
+    int
+        Odd sample count (or 0).
+
+    Raises
+    ------
+    InputError
+        If the window is not a number in range.
+    """
     if not (isinstance(window, numbers.Real) and not isinstance(window, bool) and 0 <= window <= MAX_SMOOTH_S):
         raise InputError(f"smoothing window (smooth_s, --smooth-s) must be a number in [0, {MAX_SMOOTH_S:g}] s "
                          f"(samples at 1 Hz), got {window!r}")

@@ -17,8 +17,31 @@ from formulations.errors import InputError
 
 
 def iso_stamps(path: Path, raw: list[str], where: tuple[str, ...], label: str, default_utc: bool) -> np.ndarray:
-    """ISO 8601 time stamps -> POSIX seconds, vectorised; all with a zone or all without (zone-less ones
-    are UTC when ``default_utc``), else an error naming the first record that breaks the rule."""
+    """ISO 8601 time stamps -> POSIX seconds, vectorised.
+
+    Parameters
+    ----------
+    path : Path
+        The file, for messages.
+    raw : list of str
+        The stamps as written.
+    where : tuple of str
+        Each record's place in the file.
+    label : str
+        What the stamps are called in the file (column or element).
+    default_utc : bool
+        Zone-less stamps are UTC (GPX) rather than local-naive.
+
+    Returns
+    -------
+    ndarray
+        Seconds since the epoch.
+
+    Raises
+    ------
+    InputError
+        At the first stamp that is not ISO 8601, or when some stamps carry a zone and others do not.
+    """
     for i, r in enumerate(raw):
         if not _ISO_RE.match(r):
             raise InputError(f"{path}: {where[i]}, {label}: unparseable time stamp {r!r} (expected ISO 8601)")

@@ -353,13 +353,14 @@ def simulate_dual(
     kk, ii1 = np.broadcast_to(k, shape), np.broadcast_to(i1, shape)
     cap = mode_capacities_nm(k, i1, omega_c, mg1, mg2, strategy.split_points, need_dual, single=single)
     # a mode is feasible within its motors' speeds (capacity > 0) and, when driving, if it delivers the demand
-    feasible = (cap > 0.0) & np.where(driving[None], cap >= torque_c[None], True)
+    feasible = (cap > 0.0) & ((cap >= torque_c[None]) | ~driving[None])
 
     if policy is None:
         # the first feasible mode in the preferred mode's fallback order, by one table look-up per step: the
         # feasible set as a 3-bit code, and for each (preferred, code) the feasible mode of least rank
-        code = feasible[MODE_MG1] + 2 * feasible[MODE_MG2].astype(np.intp) + 4 * feasible[MODE_DUAL]
-        mode = _fallback_table(strategy.fallback_rank())[preferred, code]
+        bits = feasible.view(np.uint8)
+        code = bits[MODE_MG1] | (bits[MODE_MG2] << 1) | (bits[MODE_DUAL] << 2)
+        mode = np.take(_fallback_table(strategy.fallback_rank()).ravel(), 8 * preferred + code)
         stuck = np.flatnonzero(((code == 0) & driving).ravel())  # no mode delivers: the strongest one
         if stuck.size:
             mode.ravel()[stuck] = np.argmax(cap.reshape(3, -1)[:, stuck], axis=0)

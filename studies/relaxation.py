@@ -21,6 +21,7 @@ import pandas as pd
 from formulations.planetary import DualMotorPowertrain
 from iotools.cycles import load_cycle
 from solvers.relaxation import relaxation_bounds
+from solvers.simulate import simulate_dual
 from studies.common import REAL_ROAD_CYCLES, StudyContext, StudyResult, available_cycles
 
 CYCLES = ("NEDC", "UDDS", "WLTC")
@@ -44,6 +45,9 @@ def run(ctx: StudyContext) -> StudyResult:
             "lp_kwh": bound.lp_kwh,
             "shift_budget": bound.shift_budget,
             "certified": bound.certified,
+            # the rule-based run the bound is compared with: its missed steps (the energies cover less than the cycle)
+            "trace_miss_steps": int(simulate_dual(cycle, vehicle, powertrain, strategy, battery=False)
+                                    .trace_miss_mask()[0].sum()),
             **design.as_dict(),
         }
         results[name] = entry
@@ -53,6 +57,7 @@ def run(ctx: StudyContext) -> StudyResult:
     summary = [
         f"{r['cycle']}: bound {r['lower_bound_kwh']:.4f} kWh vs rule {r['rule_kwh']:.4f} kWh "
         f"(gap {r['gap_pct']:.2f} %, oracle gap {r['oracle_gap_pct']:.2f} %)"
+        + (f" -- MISSED TRACE ({r['trace_miss_steps']} steps)" if r["trace_miss_steps"] else "")
         for r in rows
     ]
     return StudyResult("relaxation", results, {"relaxation": table}, summary)

@@ -64,6 +64,27 @@ def nedc_energies_kwh(ctx: StudyContext, designs: list[PlanetaryDesign]) -> list
     return [float(e) for e in result.energies_kwh()]
 
 
+def nedc_trace_miss_steps(ctx: StudyContext, designs: list[PlanetaryDesign]) -> list[int]:
+    """Missed NEDC steps of each design in the run of :func:`nedc_energies_kwh` (0: its energy covers the cycle).
+
+    Parameters
+    ----------
+    ctx : StudyContext
+        The run's motors, vehicle, strategy and battery.
+    designs : list of PlanetaryDesign
+        The designs.
+
+    Returns
+    -------
+    list of int
+        Steps per design (:meth:`solvers.simulate.SimulationResult.trace_miss_mask`).
+    """
+    powertrain = DualMotorPowertrain.from_designs(ctx.motor("mg1"), ctx.motor("mg2"), designs)
+    result = simulate_dual(load_cycle("NEDC"), ctx.vehicle, powertrain, ctx.strategy, battery=ctx.battery,
+                           soc_init=ctx.config.get("battery", "soc_init"))
+    return [int(n) for n in result.trace_miss_mask().sum(axis=1)]
+
+
 def design_row(design: PlanetaryDesign, vehicle: Vehicle, mg1: MotorSpec, mg2: MotorSpec,
                nedc_energy_kwh: float | None) -> dict:
     """Table 5's columns for one design."""
@@ -106,6 +127,9 @@ def run(ctx: StudyContext) -> StudyResult:
                "optimized_strict": strict.design}
     energies = dict(zip(designs, nedc_energies_kwh(ctx, list(designs.values())), strict=True))
     results = {name: design_row(d, vehicle, mg1, mg2, energies[name]) for name, d in designs.items()}
+    for name, steps in zip(designs, nedc_trace_miss_steps(ctx, list(designs.values())), strict=True):
+        if results[name] is not None:
+            results[name]["nedc_trace_miss_steps"] = steps
 
     base_low, base_high = ratio_bounds(vehicle, baseline.max_torque_nm, baseline.max_speed_rpm)
     prog_low, prog_high = solve_ratio_interval(vehicle, baseline.max_torque_nm, baseline.max_speed_rpm)
@@ -247,6 +271,7 @@ def table5(results: dict, t5: dict, notes: dict[str, str]) -> pd.DataFrame:
         ("max_speed_kmh", "Maximum speed", "km/h"),
         ("max_grade_pct", "Maximum climbing grade", "%"),
         ("nedc_energy_kwh", "Energy consumption under NEDC", "kWh"),
+        ("nedc_trace_miss_steps", "NEDC steps missed (energy above rests on a missed trace if > 0)", "steps"),
     ]
     improvement_key = {"max_speed_kmh": "max_speed", "max_grade_pct": "max_grade", "nedc_energy_kwh": "nedc_energy"}
     ours_opt = results["optimized"] or {}
@@ -258,8 +283,8 @@ def table5(results: dict, t5: dict, notes: dict[str, str]) -> pd.DataFrame:
         change = pct_diff(ours_o, ours_p) if measured else None  # the paper prints "-" for the parameters
         rows.append({
             "item": item, "unit": unit,
-            "paper_primary": t5["primary"][key], "ours_primary": ours_p,
-            "paper_optimized": t5["optimized"][key], "ours_paper_optimized": ours_o,
+            "paper_primary": t5["primary"].get(key), "ours_primary": ours_p,
+            "paper_optimized": t5["optimized"].get(key), "ours_paper_optimized": ours_o,
             "ours_pso": ours_opt.get(key),
             "ours_pso_strict": ours_strict.get(key),
             "paper_improvement_pct": t5["improvement_pct"].get(improvement_key.get(key, "")),
