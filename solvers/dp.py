@@ -356,7 +356,8 @@ def evaluate_dp(
     Raises
     ------
     InputError
-        If ``powertrain`` holds more than one design.
+        If ``powertrain`` holds more than one design, or the pack cannot supply the DP's policy (battery-limited
+        steps in the re-simulation).
     RuntimeError
         If the re-simulated DC-bus energy differs from the DP's by more than 1e-9 relative.
     """
@@ -367,6 +368,11 @@ def evaluate_dp(
     dp = solve_dp(cycle, vehicle, powertrain, strategy, n_speeds, costs, demand=demand)
     res, resim_j = resimulate(dp, vehicle, powertrain, strategy, battery=battery, soc_init=soc_init, demand=demand)
     rel = float(abs(resim_j[0] - dp.dc_energy_j[0]) / max(abs(dp.dc_energy_j[0]), 1.0))
+    limited = 0 if res.battery_limited is None else int(res.battery_limited[0].sum())
+    if limited:  # the DP's costs do not know the pack's limits (formulations.battery.simulate_pack)
+        raise InputError(f"DP: the battery cannot supply the DP's policy on {cycle.name} ({limited} steps beyond "
+                         "its power limits or SOC window); the DP does not model battery limits: use a larger "
+                         "pack or --strategy rule")
     if rel > _RECURSION_CHECK_REL:
         raise RuntimeError(f"DP: re-simulated policy gives {resim_j[0]:.6f} J, the DP {dp.dc_energy_j[0]:.6f} J")
     rule_soc = simulate_dual(cycle, vehicle, powertrain, strategy, battery=battery, soc_init=soc_init, demand=demand)

@@ -106,7 +106,8 @@ class TwoObjectives:
             ``energy_kwh`` (n,) ΔSOC energy summed over the cycles, kWh (+inf where not simulated);
             ``per_cycle_kwh`` (n, n_cycles), kWh; ``accel_s`` (n,) time to the target speed, s (+inf
             where not simulated or not reached); ``constraints`` (n, 4) ``g ≤ 0`` values of
-            :data:`solvers.objective.CONSTRAINT_NAMES`; ``feasible`` (n,) bool.
+            :data:`solvers.objective.CONSTRAINT_NAMES`; ``feasible`` (n,) bool; ``miss_steps`` (n,) int, steps
+            that miss the trace summed over the cycles (excused ones included, see ``ObjectiveValues``).
         """
         values = self.energy.evaluate(x)
         accel = np.full(x.shape[0], np.inf)
@@ -116,7 +117,8 @@ class TwoObjectives:
             accel[run] = acceleration_times_s(self.vehicle, powertrain, [self.settings.accel_speed_kmh],
                                               coupling_points=self.settings.coupling_points)[:, 0]
         return {"energy_kwh": values.energy_kwh, "per_cycle_kwh": values.per_cycle_kwh, "accel_s": accel,
-                "constraints": values.constraints, "feasible": values.feasible & np.isfinite(accel)}
+                "constraints": values.constraints, "feasible": values.feasible & np.isfinite(accel),
+                "miss_steps": values.miss_steps.sum(axis=1)}
 
 
 def run_nsga2(objectives: TwoObjectives, settings: ParetoSettings, seed: int, progress: bool = False):

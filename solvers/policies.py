@@ -460,6 +460,10 @@ def run_policy(
                             demand=demand)
         motors_j = ((res.electrical_mg1_w + res.electrical_mg2_w) * res.dt_s).sum(axis=1)
         rel = float(np.max(np.abs(motors_j - pc.stage_energy_j) / np.maximum(np.abs(pc.stage_energy_j), 1.0)))
+        if res.battery_limited is not None and res.battery_limited.any():  # the table does not know the pack
+            raise InputError(f"instant policy: the battery cannot supply it on {cycle.name} "
+                             f"({int(res.battery_limited.sum())} steps beyond its power limits or SOC window); "
+                             "the policy's table does not model battery limits: use a larger pack or --strategy rule")
         if rel > _RESIM_REL:
             raise RuntimeError(f"instant policy on {cycle.name}: re-simulation differs from the table by {rel:.3g}")
         used = strategy

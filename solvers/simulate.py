@@ -478,14 +478,22 @@ def simulate_single(
 def _fallback_table(rank: np.ndarray) -> np.ndarray:
     """Mode chosen for each preferred mode and feasible set: ``table[preferred, code]`` (3, 8), ``code`` the sum
     of ``2**mode`` over the feasible modes; the feasible mode of least ``rank[preferred, mode]``, and the preferred
-    mode itself when none is feasible (code 0)."""
-    table = np.empty((3, 8), dtype=np.intp)
-    for preferred in range(3):
-        table[preferred, 0] = preferred
-        for code in range(1, 8):
-            modes = [m for m in range(3) if code >> m & 1]
-            table[preferred, code] = min(modes, key=lambda m, p=preferred: rank[p, m])
+    mode itself when none is feasible (code 0). Built once per fallback order (read-only, cached)."""
+    key = np.asarray(rank, dtype=np.intp).tobytes()
+    table = _FALLBACK_TABLES.get(key)
+    if table is None:
+        table = np.empty((3, 8), dtype=np.intp)
+        for preferred in range(3):
+            table[preferred, 0] = preferred
+            for code in range(1, 8):
+                modes = [m for m in range(3) if code >> m & 1]
+                table[preferred, code] = min(modes, key=lambda m, p=preferred: rank[p, m])
+        table.setflags(write=False)
+        _FALLBACK_TABLES[key] = table
     return table
+
+
+_FALLBACK_TABLES: dict[bytes, np.ndarray] = {}  # fallback rank (bytes) -> its table, see _fallback_table
 
 
 def _adhesion_limited(vehicle: Vehicle, demand: WheelDemand) -> np.ndarray:

@@ -130,7 +130,7 @@ def convex_lower_bound(fun, lo: np.ndarray, hi: np.ndarray, points: np.ndarray) 
 
     a, b = t[:, :-1], t[:, 1:]
     has_l, has_r = left_idx >= 0, right_idx < n_seg
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"):  # sl == sr is masked by `inside`
         la, lb = line(left_idx, a), line(left_idx, b)
         ra, rb = line(right_idx, a), line(right_idx, b)
         la, lb = np.where(has_l, la, -np.inf), np.where(has_l, lb, -np.inf)
@@ -151,7 +151,7 @@ def certified_gap_w(problem: SplitProblem, omega_mg1: np.ndarray) -> np.ndarray:
     """Certified bound on ``loss(ω) − min loss`` per step of eq. (26).
 
     The loss is convex in ω_MG1 on [lo, hi] (parametric models), so :func:`convex_lower_bound`
-    with samples at ``ω ± 10⁻⁴·4^j`` rad/s (j = 0..9) bounds the minimum.
+    with samples at ``ω ± 10⁻⁴·4^j`` rad/s (j = 0..9) and at the quarters of [lo, hi] bounds the minimum.
 
     Parameters
     ----------
@@ -174,6 +174,9 @@ def certified_gap_w(problem: SplitProblem, omega_mg1: np.ndarray) -> np.ndarray:
     w = np.clip(np.where(good, w, lo), lo, hi)
     offsets = CERT_STEP_RAD_S * 4.0 ** np.arange(10)
     points = w[:, None] + np.concatenate([-offsets, [0.0], offsets])[None, :]
+    # and the quarters of [lo, hi]: an interval narrower than the offsets (a torque at the coupling capacity)
+    # would otherwise be sampled at its two ends only, which bounds nothing in between
+    points = np.concatenate([points, lo[:, None] + (hi - lo)[:, None] * np.array([0.25, 0.5, 0.75])], axis=1)
     gap = problem.loss_w(w) - convex_lower_bound(problem.loss_w, lo, hi, points)
     return np.where(~ok, 0.0, np.where(good, np.maximum(gap, 0.0), np.inf))
 

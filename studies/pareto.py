@@ -46,7 +46,8 @@ def run(ctx: StudyContext) -> StudyResult:
 
     def point(x: np.ndarray, values: dict, i: int) -> dict:
         p = {"k": float(x[i, 0]), "i1": float(x[i, 1]), "i0": float(x[i, 2]),
-             "energy_kwh": float(values["energy_kwh"][i]), "accel_0_100_s": float(values["accel_s"][i])}
+             "energy_kwh": float(values["energy_kwh"][i]), "accel_0_100_s": float(values["accel_s"][i]),
+             "trace_miss_steps": int(values["miss_steps"][i])}  # over the cycles (excused ones included)
         p.update({f"{name.lower()}_kwh": float(values["per_cycle_kwh"][i, c]) for c, name in enumerate(names)})
         return p
 

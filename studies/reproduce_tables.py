@@ -379,8 +379,13 @@ def _run(args, names, config, seed, out: Path, staging: Path, log) -> int:
         report_error = exc
     ours = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file())
     studies_manifest = dict(kept_manifest)
+    settings = run_settings(args, seed)
     for name, r in results.items():
-        studies_manifest[name] = {"tables": sorted(r.tables), "also": sorted(r.also)}
+        studies_manifest[name] = {"tables": sorted(r.tables), "also": sorted(r.also), "settings": settings}
+    differ = [n for n, e in kept_manifest.items() if e.get("settings") != settings]
+    if differ:
+        log(f"note: kept {', '.join(differ)} from a previous run with other settings (config, --set, --quick or "
+            f"seed; see {MANIFEST_NAME}); rerun them to make the build consistent")
     manifest = {"files": [*ours, MANIFEST_NAME], "studies": studies_manifest}
     (staging / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     _carry_over(out, staging, _user_files(out))
@@ -399,6 +404,25 @@ def _run(args, names, config, seed, out: Path, staging: Path, log) -> int:
         print(f"error: report: {report_error} (report.tex and its log are in {args.out}/)", file=sys.stderr)
         return 1
     return 0
+
+
+def run_settings(args: argparse.Namespace, seed: int) -> dict:
+    """What a study's numbers depend on besides the code: config files, ``--set`` values, ``--quick`` and the seed.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    seed : int
+        The run's seed.
+
+    Returns
+    -------
+    dict
+        ``config_files``, ``sets``, ``quick`` and ``seed`` (JSON-ready), kept per study in the manifest.
+    """
+    return {"config_files": [str(f) for f in args.config], "sets": list(args.set), "quick": bool(args.quick),
+            "seed": seed}
 
 
 def miss_lines(result: StudyResult) -> list[str]:

@@ -95,3 +95,13 @@ def test_soc_window_is_a_limit_on_a_real_pack():
     assert result.pack.soc.min() >= 0.88 - 1e-12
     assert s["trace_miss"]["causes"]["battery"] > 0
     assert _books_gap(s) < 1e-9
+
+
+def test_policies_that_ignore_the_pack_refuse_a_pack_that_cannot_supply_them():
+    from studies.evaluate import evaluate_cycle
+
+    cfg = evaluation_config(sets=["battery.capacity_ah=0.1"])
+    with pytest.raises(InputError, match="battery cannot supply"):
+        evaluate_cycle(cfg, load_cycle("ECE"), "dual", strategy_name="instant")
+    with pytest.raises(InputError, match="battery cannot supply"):
+        evaluate_cycle(cfg, load_cycle("ECE"), "dual", strategy_name="dp")

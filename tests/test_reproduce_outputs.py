@@ -66,6 +66,9 @@ def test_only_merges_into_the_build_and_keeps_the_users_files(tmp_path, capsys):
     assert "my_notes.txt" not in manifest["files"] and "results.json" in manifest["files"]
     assert (out.stat().st_mode & 0o777) == 0o750  # the folder keeps its permissions
     assert not list(tmp_path.glob(".build.reproduce-*"))  # no private folder left
+    # keeping a study built with other settings says so
+    assert rt.main(["--only", "sizing", *FAST, "--seed", "7", "--out", str(out)]) == 0
+    assert "kept cycle_stats from a previous run with other settings" in capsys.readouterr().err
 
 
 def test_a_second_run_into_a_locked_out_fails_cleanly(tmp_path, monkeypatch):
