@@ -20,8 +20,8 @@ from formulations.demand import wheel_demand  # noqa: E402
 from formulations.planetary import DualMotorPowertrain  # noqa: E402
 from formulations.policies import RuleBank  # noqa: E402
 from formulations.strategy import RuleBasedStrategy  # noqa: E402
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle  # noqa: E402
 from iotools.components import make_motor  # noqa: E402
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle  # noqa: E402
 from iotools.cycles import load_cycle  # noqa: E402
 from solvers.dp_costs import TransitionCosts, trajectory_transitions  # noqa: E402
 from solvers.objective import objective_cycles  # noqa: E402

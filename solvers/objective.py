@@ -29,8 +29,8 @@ from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import adhesion_force_n, constraint_values
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import PAPER_CYCLE_STAND_INS, load_cycle
 from solvers.simulate import simulate_dual
 from solvers.trace import judge_trace

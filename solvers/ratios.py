@@ -31,8 +31,8 @@ from formulations.programs.split_problem import build_split_problem
 from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import is_feasible, max_mg1_ratio, min_mg1_ratio, search_box
 from formulations.vehicle import Vehicle
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.ratio_results import DesignEnergy, RatioResult, StartResult, simulate_designs
 from solvers.simulate import simulate_dual

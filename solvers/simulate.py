@@ -42,7 +42,7 @@ from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import adhesion_force_n
 from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle
-from iotools.config import paper_pack
+from iotools.builders import paper_pack
 from solvers.split import build_split_problem, park_idle_sun, solve_split
 
 _CAPACITY_MARGIN = 1.0 - 1e-9  # keep a delivered torque strictly inside the sampled capacity

@@ -47,8 +47,9 @@ from formulations.design import K_BOUNDS, PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
 from formulations.transmission import mg1_ratio, mg2_ratio, search_box
+from iotools.builders import build_battery, build_motor, build_strategy, build_vehicle
 from iotools.components import MOTOR_MODELS
-from iotools.config import Config, build_battery, build_motor, build_strategy, build_vehicle, load_config
+from iotools.config import Config, load_config
 from report.atlas_figure import draw_atlas
 from solvers.chunk_store import ChunkFailure, ChunkStore, fingerprint
 from solvers.distributed import Engine, run_chunks

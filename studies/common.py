@@ -23,16 +23,8 @@ import pandas as pd
 from formulations.cycle import DriveCycle
 from formulations.design import PlanetaryDesign
 from formulations.errors import InputError
-from iotools.config import (
-    Config,
-    build_battery,
-    build_design,
-    build_motor,
-    build_motor_spec,
-    build_strategy,
-    build_vehicle,
-    load_config,
-)
+from iotools.builders import build_battery, build_design, build_motor, build_motor_spec, build_strategy, build_vehicle
+from iotools.config import Config, load_config
 from iotools.cycles import load_cycle
 from iotools.real_road import REAL_ROAD_STAND_INS
 

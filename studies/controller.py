@@ -43,7 +43,7 @@ from formulations.errors import InputError
 from formulations.planetary import MODE_NAMES, DualMotorPowertrain
 from formulations.policies import POLICY_NAMES
 from formulations.units import J_PER_KWH, ms_to_kmh
-from iotools.config import build_instant_policy, tuning_shift_weight_j
+from iotools.builders import build_instant_policy, tuning_shift_weight_j
 from iotools.cycles import load_cycle
 from solvers.dp import solve_dp
 from solvers.dp_costs import TransitionCosts

@@ -18,9 +18,7 @@ from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
 from formulations.policies import POLICY_NAMES
 from formulations.strategy import SPLIT_METHODS
-from iotools.components import MOTOR_MODELS
-from iotools.config import (
-    Config,
+from iotools.builders import (
     build_battery,
     build_design,
     build_instant_policy,
@@ -28,9 +26,10 @@ from iotools.config import (
     build_strategy,
     build_tuned_rule,
     build_vehicle,
-    load_config,
     tuning_shift_weight_j,
 )
+from iotools.components import MOTOR_MODELS
+from iotools.config import Config, load_config
 from iotools.cycles import load_cycle
 from solvers.dp import evaluate_dp
 from solvers.objective import resolve_cycle_name

@@ -38,8 +38,9 @@ import pandas as pd
 from formulations.design import PlanetaryDesign
 from formulations.errors import InputError
 from formulations.strategy import SPLIT_METHODS
+from iotools.builders import build_design
 from iotools.components import MOTOR_MODELS
-from iotools.config import Config, build_design
+from iotools.config import Config
 from iotools.cycles import LOG_SUFFIXES, load_cycle
 from solvers.chunk_store import ChunkFailure, ChunkStore, fingerprint
 from solvers.distributed import Engine, run_chunks

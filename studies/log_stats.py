@@ -20,7 +20,8 @@ import pandas as pd
 from formulations.cycle import DriveCycle
 from formulations.cycle_statistics import cycle_statistics
 from formulations.errors import InputError
-from iotools.config import build_vehicle, load_config
+from iotools.builders import build_vehicle
+from iotools.config import load_config
 from iotools.csv_table import read_csv_header
 from iotools.cycles import REQUIRED_COLUMNS, load_cycle
 from iotools.log_pipeline import log_to_cycle

@@ -46,7 +46,7 @@ from formulations.transmission import (
 )
 from formulations.units import W_PER_KW
 from formulations.vehicle import Vehicle, p_max_grade_w, round_up
-from iotools.config import paper_motor_spec
+from iotools.builders import paper_motor_spec
 from iotools.paths import paper_values
 from studies.common import StudyContext, StudyResult, pct_diff
 from studies.cycle_stats import CycleEntry, statistics_of, study_cycles

@@ -44,7 +44,7 @@ from formulations.planetary import DualMotorPowertrain
 from formulations.policies import TunedRule
 from formulations.transmission import mg1_ratio, mg2_ratio
 from formulations.units import J_PER_KWH
-from iotools.config import build_instant_policy, tuning_shift_weight_j
+from iotools.builders import build_instant_policy, tuning_shift_weight_j
 from solvers.codesign import CodesignObjective, run_codesign_pso
 from solvers.dp import resimulate, solve_dp
 from solvers.dp_bounds import joint_lower_bound

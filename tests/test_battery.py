@@ -18,8 +18,8 @@ from hypothesis import strategies as st
 
 from formulations.battery import BatteryPack, CellData, simulate_pack
 from formulations.errors import InputError
+from iotools.builders import paper_pack
 from iotools.components import load_cell
-from iotools.config import paper_pack
 
 COMPONENTS = Path(__file__).resolve().parents[1] / "data" / "components"
 

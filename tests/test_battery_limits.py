@@ -11,7 +11,7 @@ from formulations.battery import BatteryPack, simulate_pack
 from formulations.design import PlanetaryDesign
 from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
-from iotools.config import build_battery, build_design, build_motor, build_strategy, build_vehicle, paper_pack
+from iotools.builders import build_battery, build_design, build_motor, build_strategy, build_vehicle, paper_pack
 from iotools.cycles import load_cycle
 from solvers.simulate import simulate_dual
 from studies.evaluate import evaluation_config

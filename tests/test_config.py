@@ -4,19 +4,18 @@ import pytest
 
 from formulations.design import PAPER_OPTIMIZED_DESIGN
 from formulations.errors import InputError
-from iotools.config import (
+from iotools.builders import (
     BASELINE_SPEC,
     MG1_SPEC,
     MG2_SPEC,
-    SCHEMA,
     build_battery,
     build_design,
     build_motor_spec,
     build_strategy,
     build_vehicle,
-    load_config,
     paper_vehicle,
 )
+from iotools.config import SCHEMA, load_config
 
 
 def test_defaults_are_the_papers_setup():

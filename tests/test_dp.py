@@ -13,8 +13,8 @@ from formulations.errors import InputError
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.dp import evaluate_dp, resimulate, solve_dp
 from solvers.dp_bounds import per_step_bound_j

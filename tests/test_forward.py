@@ -7,8 +7,8 @@ from formulations.cycle import DriveCycle
 from formulations.design import PAPER_OPTIMIZED_DESIGN as D
 from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.forward import PIDriver, compare_with_backward, simulate_forward
 

@@ -5,7 +5,7 @@ import pytest
 
 from formulations.errors import InputError
 from formulations.transmission import SearchBox, is_feasible, search_box
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.grid import design_grid, evaluate_designs, run_grid, run_refined_grid
 from solvers.objective import DesignObjective

@@ -21,17 +21,9 @@ from formulations.errors import InputError
 from formulations.motor_spec import RATED_POWER_TOLERANCE, MotorSpec
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import rpm_to_rad_s
+from iotools.builders import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, build_battery, build_motor_spec, paper_vehicle
 from iotools.components import load_cell
-from iotools.config import (
-    BASELINE_SPEC,
-    MG1_SPEC,
-    MG2_SPEC,
-    build_battery,
-    build_motor_spec,
-    load_config,
-    paper_vehicle,
-    read_toml,
-)
+from iotools.config import load_config, read_toml
 from iotools.cycles import load_cycle, read_cycle_csv
 from iotools.gps_readers import read_barefoot_json, read_csv_log, read_log
 from iotools.gpx import read_gpx

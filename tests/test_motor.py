@@ -19,8 +19,8 @@ from hypothesis import strategies as st
 from formulations.errors import InputError
 from formulations.motor_losses import LossCoefficients, evaluate_polynomial, speed_polynomial
 from formulations.motor_spec import MotorSpec, envelope_constraint_values, max_torque_nm, torque_at_power_nm
+from iotools.builders import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 from iotools.components import MOTOR_MODELS, make_motor
-from iotools.config import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 
 COMPONENTS = Path(__file__).resolve().parents[1] / "data" / "components"
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm

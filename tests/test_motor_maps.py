@@ -21,6 +21,7 @@ from formulations.errors import InputError
 from formulations.motor_maps import MapMotor
 from formulations.motor_spec import MotorSpec
 from formulations.programs.split import motors_supported
+from iotools.builders import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 from iotools.components import (
     DONORS,
     MODERN_DONORS,
@@ -29,7 +30,6 @@ from iotools.components import (
     make_motor,
     refit_donor_rows,
 )
-from iotools.config import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
 from iotools.motor_map import read_map_points, read_motor_map, read_torque_envelope
 
 RPM = 2.0 * math.pi / 60.0

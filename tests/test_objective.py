@@ -10,7 +10,7 @@ from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
 from formulations.transmission import constraint_values, is_feasible, search_box
 from formulations.units import J_PER_KWH
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective, objective_cycles, resolve_cycle_name
 from solvers.simulate import simulate_dual

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from formulations.transmission import is_feasible
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from studies.common import StudyContext, StudyOptions
 from studies.pareto import dominated, run
 

@@ -10,8 +10,8 @@ from formulations.planetary import DualMotorPowertrain, SingleMotorPowertrain
 from formulations.transmission import adhesion_force_n, grade_from_force, mg1_max_grade_pct
 from formulations.units import kmh_to_ms
 from formulations.vehicle import road_load_force_n
+from iotools.builders import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.components import make_motor
-from iotools.config import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, paper_vehicle
 from solvers.performance import acceleration_times_s, full_load_performance, gradeability_pct, top_speed_kmh
 from solvers.tractive_force import kinematic_max_speed_ms, max_tractive_force_n
 

@@ -30,8 +30,8 @@ from formulations.planetary import (
     single_mode_capacities_nm,
     wheel_torque_nm,
 )
+from iotools.builders import MG1_SPEC, MG2_SPEC
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC
 
 MG1, MG2 = make_motor(MG1_SPEC, "ideal"), make_motor(MG2_SPEC, "ideal")
 RPM = 2.0 * np.pi / 60.0

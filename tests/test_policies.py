@@ -26,8 +26,9 @@ from formulations.policies import (
 )
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
+from iotools.builders import MG1_SPEC, MG2_SPEC, build_tuned_rule, paper_vehicle
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC, build_tuned_rule, load_config, paper_vehicle
+from iotools.config import load_config
 from iotools.cycles import load_cycle
 from solvers.codesign import CodesignObjective
 from solvers.dp import solve_dp

@@ -16,8 +16,8 @@ from formulations.errors import InputError
 from formulations.motor_losses import evaluate_polynomial
 from formulations.motor_spec import envelope_constraint_values
 from formulations.transmission import constraint_values, is_feasible
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from solvers import ratios as solver_ratios
 
 V = paper_vehicle()

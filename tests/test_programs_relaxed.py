@@ -15,8 +15,8 @@ from formulations.cycle import DriveCycle
 from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
 from formulations.programs.relaxed import shift_lp
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers.relaxation import mode_costs, relaxation_bound, viterbi_min
 from studies.common import StudyContext

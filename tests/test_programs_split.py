@@ -32,8 +32,8 @@ from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain, carrier_torque_nm
 from formulations.programs import split as programs
 from formulations.strategy import RuleBasedStrategy
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.cycles import load_cycle
 from solvers import split_programs
 from solvers.simulate import simulate_dual

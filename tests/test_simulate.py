@@ -12,8 +12,8 @@ from formulations.errors import InputError
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain, SingleMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
+from iotools.builders import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, paper_pack, paper_vehicle
 from iotools.components import make_motor
-from iotools.config import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, paper_pack, paper_vehicle
 from iotools.cycles import SHIPPED_CYCLES, load_cycle
 from solvers.simulate import simulate_dual, simulate_single
 

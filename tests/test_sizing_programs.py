@@ -13,7 +13,7 @@ from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.programs import sizing as prog
 from formulations.transmission import max_mg1_ratio, mg1_min_torque_nm, mg1_ratio, min_mg1_ratio, ratio_bounds
 from formulations.vehicle import round_up, size_battery, size_power
-from iotools.config import BASELINE_SPEC, MG1_SPEC, paper_vehicle
+from iotools.builders import BASELINE_SPEC, MG1_SPEC, paper_vehicle
 
 V = paper_vehicle()
 REL = 1e-6

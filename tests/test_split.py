@@ -19,10 +19,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
-from formulations.motor import LossCoefficients, MotorModel, evaluate_polynomial
+from formulations.motor import MotorModel
+from formulations.motor_losses import LossCoefficients, evaluate_polynomial
 from formulations.programs.split_problem import build_split_problem
+from iotools.builders import MG1_SPEC, MG2_SPEC
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC
 from solvers.split import golden_section, park_idle_sun, polynomial_split, solve_split, solve_split_grid
 
 MODELS = {m: (make_motor(MG1_SPEC, m), make_motor(MG2_SPEC, m)) for m in ("param-pm100", "param-pm25", "map-pm25")}
@@ -66,8 +67,8 @@ def test_grid_split_matches_dense_brute_force_on_convex_models(model, seed):
     own = _loss_by_hand(problem, design_ok, w[:, None])[:, 0]
     np.testing.assert_allclose(sol.loss_w[ok], own, rtol=1e-12, atol=1e-9)
     dense = _loss_by_hand(problem, design_ok, _dense(problem, N_DENSE)).min(axis=1)
-    # grid + golden refinement is at least as good as 24 001 points; its slack is xtol = 1e-5 rad/s times the
-    # loss slope (< 10 W per rad/s here), so 1e-4 W
+    # the exact minimiser of the convex loss is at least as good as 24 001 points (1e-4 W: the slack the grid +
+    # golden-section refinement it replaced needed, xtol = 1e-5 rad/s times a slope < 10 W per rad/s)
     assert np.all(sol.loss_w[ok] <= dense + 1e-4)
     # and the refinement never loses against the plain 61-point grid it starts from
     coarse = solve_split_grid(problem, refine=False)
@@ -138,7 +139,7 @@ def test_polynomial_split_hand_minimisers():
                             _PolynomialMotor(MG2_SPEC, _coefficients(speed=2.0)), k, i1, omega_c, torque_c)
     ok = p.feasible
     w = polynomial_split(p, np.where(ok, p.lo, 0.0), np.where(ok, p.hi, 0.0))
-    np.testing.assert_allclose(w[ok], np.clip(np.where(5.0 > 2.0 * r, 0.0, c), p.lo, p.hi)[ok], rtol=1e-12,
+    np.testing.assert_allclose(w[ok], np.clip(np.where(2.0 * r < 5.0, 0.0, c), p.lo, p.hi)[ok], rtol=1e-12,
                                atol=1e-9)
 
 

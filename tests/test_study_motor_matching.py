@@ -4,7 +4,7 @@ import pytest
 
 from formulations.errors import InputError
 from formulations.transmission import mg1_ratio, motor_rpm_at
-from iotools.config import paper_vehicle
+from iotools.builders import paper_vehicle
 from iotools.real_road import REAL_ROAD_STAND_INS
 from studies import cycle_stats, motor_matching
 from studies.common import StudyContext

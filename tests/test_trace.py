@@ -8,8 +8,9 @@ from formulations.cycle import TRACE_RULES, DriveCycle, tolerance_band
 from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.components import make_motor
-from iotools.config import MG1_SPEC, MG2_SPEC, load_config, paper_vehicle
+from iotools.config import load_config
 from iotools.cycles import load_cycle
 from solvers.objective import DesignObjective
 from solvers.simulate import simulate_dual

@@ -6,7 +6,7 @@ import pytest
 from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN, PlanetaryDesign
 from formulations.errors import InputError
 from formulations.transmission import constraint_values, coupled_max_speed_kmh, is_feasible, mg1_max_grade_pct
-from iotools.config import MG1_SPEC, MG2_SPEC, paper_vehicle
+from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 
 V = paper_vehicle()
 

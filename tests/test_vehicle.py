@@ -4,7 +4,7 @@ import pytest
 
 from formulations.errors import InputError
 from formulations.vehicle import size_battery, size_power
-from iotools.config import paper_vehicle
+from iotools.builders import paper_vehicle
 
 
 def test_power_sizing_matches_paper():
