@@ -34,7 +34,8 @@ from solvers.dp_states import (
     DpStates,
     dp_states,
 )
-from solvers.simulate import ForcedPolicy, SimulationResult, simulate_dual
+from solvers.simulate import simulate_dual
+from solvers.simulation_result import ForcedPolicy, SimulationResult
 
 _RECURSION_CHECK_REL = 1e-9
 

@@ -13,7 +13,8 @@ from formulations.demand import WheelDemand
 from formulations.planetary import MODE_DUAL, MODE_MG1, MODE_MG2, DualMotorPowertrain, coupling_speed_bounds
 from formulations.strategy import RuleBasedStrategy
 from formulations.vehicle import Vehicle
-from solvers.simulate import ForcedPolicy, SimulationResult, regen_without_gain, simulate_dual
+from solvers.simulate import regen_without_gain, simulate_dual
+from solvers.simulation_result import ForcedPolicy, SimulationResult
 from solvers.split import SplitProblem, park_idle_sun, solve_split_grid
 
 DEFAULT_N_SPEEDS = 61

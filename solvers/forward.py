@@ -22,7 +22,8 @@ from formulations.planetary import DualMotorPowertrain, carrier_torque_nm
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import ms_to_kmh
 from formulations.vehicle import Vehicle, road_load_force_n
-from solvers.simulate import SimulationResult, simulate_dual
+from solvers.simulate import simulate_dual
+from solvers.simulation_result import SimulationResult
 from solvers.tractive_force import carrier_capacity_nm, equivalent_mass_kg, kinematic_max_speed_ms, max_tractive_force_n
 
 DEFAULT_DT_S = 0.1

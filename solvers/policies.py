@@ -53,7 +53,8 @@ from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle
 from solvers.dp_costs import MODE_REST, TransitionCosts, is_shift, trajectory_transitions, transition_cost_j
 from solvers.dp_states import DEFAULT_OVERSPEED_PENALTY_J, DEFAULT_SHORTFALL_PENALTY, DpStates
-from solvers.simulate import TRACE_MISS_RELATIVE, ForcedPolicy, SimulationResult, regen_without_gain, simulate_dual
+from solvers.simulate import regen_without_gain, simulate_dual
+from solvers.simulation_result import TRACE_MISS_RELATIVE, ForcedPolicy, SimulationResult
 from solvers.split import SplitProblem, park_idle_sun, solve_split_grid
 
 POLICY_SPLIT_POINTS = 13  # grid of a policy's eq. (26) split before golden-section refinement (convex models)

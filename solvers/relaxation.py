@@ -29,7 +29,8 @@ from formulations.programs.split_problem import SplitProblem
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
-from solvers.simulate import SimulationResult, simulate_dual
+from solvers.simulate import simulate_dual
+from solvers.simulation_result import SimulationResult
 from solvers.split_programs import certified_gap_w
 
 

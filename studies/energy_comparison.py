@@ -24,7 +24,8 @@ from formulations.vehicle import Vehicle
 from iotools.components import MOTOR_MODELS, make_motor
 from iotools.cycles import load_cycle
 from iotools.paths import paper_values
-from solvers.simulate import SimulationResult, simulate_dual, simulate_single
+from solvers.simulate import simulate_dual, simulate_single
+from solvers.simulation_result import SimulationResult
 from studies.common import REAL_ROAD_CYCLES, StudyContext, StudyResult, available_cycles, pct_diff
 
 TABLE7_CYCLES = ("NEDC", "UDDS", "WLTC", "WLTC_3b")
