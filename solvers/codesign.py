@@ -21,14 +21,12 @@ them.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 from pymoo.algorithms.soo.nonconvex.pso import PSO, PSOFuzzyOutput
 from pymoo.operators.sampling.lhs import LatinHypercubeSampling
-from pymoo.optimize import minimize
 
 from formulations.demand import wheel_demand
 from formulations.design import K_BOUNDS, PlanetaryDesign
@@ -39,8 +37,8 @@ from formulations.transmission import search_box
 from formulations.units import J_PER_KWH
 from solvers.dp_costs import TransitionCosts, trajectory_transitions
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective, unavoidable_miss
-from solvers.pso import PSO_DEFAULTS, PsoFailure
-from solvers.pymoo_tools import BatchDesignProblem, ProgressCallback, SeededLHS
+from solvers.pso import PSO_DEFAULTS
+from solvers.pymoo_tools import BatchDesignProblem, ProgressCallback, SeededLHS, minimize_feasible
 from solvers.simulate import simulate_dual
 
 VARIABLES = ("k", "i1", "i0", "mg1_max_speed_kmh", "mg2_max_speed_kmh", "hysteresis_kmh")
@@ -301,19 +299,10 @@ def run_codesign_pso(objective: CodesignObjective, pop_size: int, n_gen: int, se
 
     problem = BatchDesignProblem(evaluate, lower, upper, 1, len(CODESIGN_CONSTRAINTS))
     history = _History(n_gen, progress)
-    start = time.perf_counter()
-    try:
-        res = minimize(problem, algorithm, ("n_gen", n_gen), seed=seed, callback=history, verbose=False,
-                       save_history=False)
-    finally:
-        history.close()
-    elapsed = time.perf_counter() - start
-    if res.X is None:
-        raise PsoFailure(f"co-design PSO (seed {seed}, {pop_size} x {n_gen}): no feasible candidate")
-    x = np.atleast_2d(res.X)[0]
-    check = objective.evaluate(x[None, :])
-    if not check.feasible[0]:
-        raise PsoFailure(f"co-design PSO: best candidate {x} fails re-evaluation: g = {check.constraints[0]}")
+
+    x, check, res, elapsed = minimize_feasible(problem, algorithm, n_gen, seed, history,
+                                               lambda x: objective.evaluate(x[None, :]),
+                                               f"co-design PSO (seed {seed}, {pop_size} x {n_gen})")
     names = objective.cycle_names
     design = PlanetaryDesign(*(float(v) for v in x[:3]))
     rule = TunedRule(tuple(float(v) for v in x[:3]), float(x[3]), float(x[4]), float(x[5]), tuple(names),

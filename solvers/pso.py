@@ -13,19 +13,17 @@ one ``numpy.random.Generator`` seeded by ``seed``, and the objective is determin
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 from pymoo.algorithms.soo.nonconvex.pso import PSO, PSOFuzzyOutput
-from pymoo.optimize import minimize
 
 from formulations.design import PlanetaryDesign
 from formulations.errors import InputError
 from formulations.transmission import SearchBox, search_box
 from solvers.objective import CONSTRAINT_NAMES, DesignObjective
-from solvers.pymoo_tools import BatchDesignProblem, ProgressCallback, SeededLHS
+from solvers.pymoo_tools import BatchDesignProblem, ProgressCallback, SeededLHS, minimize_feasible
 
 PAPER_POP_SIZE = 50  # section 3.3.2: "The population size is set as 50
 PAPER_N_GEN = 100  # and the number of iterations is set as 100"
@@ -34,10 +32,6 @@ PSO_DEFAULTS = {  # pymoo 0.6 defaults, stated (the paper gives no other setting
     "max_velocity_rate": 0.20, "pertube_best": True,
 }
 PSO_SAMPLING = "LHS"  # pymoo's default initial swarm (Latin hypercube over the box)
-
-
-class PsoFailure(RuntimeError):
-    """The swarm found no feasible design (or a returned design fails re-evaluation)."""
 
 
 class _History(ProgressCallback):
@@ -199,19 +193,10 @@ def run_pso(
 
     problem = BatchDesignProblem(evaluate, box.lower, box.upper, 1, len(CONSTRAINT_NAMES))
     history = _History(n_gen, progress)
-    start = time.perf_counter()
-    try:
-        res = minimize(problem, algorithm, ("n_gen", n_gen), seed=seed, callback=history, verbose=False,
-                       save_history=False)
-    finally:
-        history.close()
-    elapsed = time.perf_counter() - start
-    if res.X is None:
-        raise PsoFailure(f"PSO (seed {seed}, {pop_size} x {n_gen}): no feasible design found")
-    x = np.atleast_2d(res.X)[0]
-    check = objective.evaluate(x[None, :])  # never return a design that is not feasible
-    if not check.feasible[0]:
-        raise PsoFailure(f"PSO: best design {x} fails re-evaluation: g = {check.constraints[0]}")
+
+    x, check, res, elapsed = minimize_feasible(problem, algorithm, n_gen, seed, history,
+                                               lambda x: objective.evaluate(x[None, :]),
+                                               f"PSO (seed {seed}, {pop_size} x {n_gen})")
     design = PlanetaryDesign(*(float(v) for v in x))
     return PsoResult(
         design=design,

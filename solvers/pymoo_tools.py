@@ -3,12 +3,14 @@ hands the whole population to one objective call, and a progress callback (tqdm)
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import numpy as np
 from pymoo.core.callback import Callback
 from pymoo.core.problem import Problem
 from pymoo.operators.sampling.lhs import LatinHypercubeSampling
+from pymoo.optimize import minimize
 from tqdm.auto import tqdm
 
 
@@ -109,3 +111,61 @@ class SeededLHS(LatinHypercubeSampling):
         m = min(self.seeds.shape[0], x.shape[0])
         x[:m] = np.clip(self.seeds[:m], problem.xl, problem.xu)
         return x
+
+
+class PsoFailure(RuntimeError):
+    """The swarm found no feasible design (or a returned design fails re-evaluation)."""
+
+
+def minimize_feasible(problem: Problem, algorithm, n_gen: int, seed: int, callback: ProgressCallback,
+                      recheck: Callable, label: str):
+    """Run a pymoo algorithm for ``n_gen`` generations and return its best feasible point, re-checked.
+
+    Parameters
+    ----------
+    problem : Problem
+        The batch problem.
+    algorithm : pymoo Algorithm
+        E.g. pymoo's PSO.
+    n_gen : int
+        Generations (iterations).
+    seed : int
+        pymoo's seed (same seed, same run).
+    callback : ProgressCallback
+        Per-generation bookkeeping; closed when the run ends, whatever happens.
+    recheck : callable
+        ``recheck(x)`` re-evaluates the returned point alone; its result has ``feasible`` and
+        ``constraints`` arrays of one row (e.g. ``DesignObjective.evaluate(x[None, :])``).
+    label : str
+        What ran, for messages (e.g. ``"PSO (seed 0, 50 x 100)"``).
+
+    Returns
+    -------
+    x : ndarray
+        The best feasible point.
+    check : object
+        Its re-evaluation (``recheck(x)``).
+    result : pymoo Result
+        pymoo's result (evaluation counts).
+    elapsed_s : float
+        Wall time of the run, s.
+
+    Raises
+    ------
+    PsoFailure
+        No feasible point, or the returned point fails its re-evaluation (never returned then).
+    """
+    start = time.perf_counter()
+    try:
+        res = minimize(problem, algorithm, ("n_gen", n_gen), seed=seed, callback=callback, verbose=False,
+                       save_history=False)
+    finally:
+        callback.close()
+    elapsed = time.perf_counter() - start
+    if res.X is None:
+        raise PsoFailure(f"{label}: no feasible design found")
+    x = np.atleast_2d(res.X)[0]
+    check = recheck(x)
+    if not check.feasible[0]:
+        raise PsoFailure(f"{label}: best design {x} fails re-evaluation: g = {check.constraints[0]}")
+    return x, check, res, elapsed

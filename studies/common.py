@@ -166,7 +166,7 @@ def run_cli(main: Callable[[list[str] | None], int], argv: list[str] | None = No
     ``--debug``).
 
     Bad input is an :class:`InputError`, an unreadable or unwritable file (an ``OSError`` naming it, e.g. a
-    ``PermissionError``), a PSO that finds no feasible design (``solvers.pso.PsoFailure``) and a command-line
+    ``PermissionError``), a PSO that finds no feasible design (``solvers.pymoo_tools.PsoFailure``) and a command-line
     usage error (one line with the pointer to ``--help``, not the whole usage block). Messages are printed
     through :func:`one_line`.
     """
@@ -192,8 +192,8 @@ def run_cli(main: Callable[[list[str] | None], int], argv: list[str] | None = No
             raise
         fail(f"{exc.filename}: {exc.strerror or type(exc).__name__}")
     except Exception as exc:
-        # solvers.pso is imported only by the commands that run a PSO: if it is not loaded, this is no PsoFailure
-        pso = sys.modules.get("solvers.pso")
+        # solvers.pymoo_tools is loaded only by commands that run a PSO: if it is not, this is no PsoFailure
+        pso = sys.modules.get("solvers.pymoo_tools")
         if pso is None or not isinstance(exc, pso.PsoFailure):
             raise
         fail(f"{exc}: no design in the search box meets the constraints (19)-(21) and the trace for this "

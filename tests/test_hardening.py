@@ -319,7 +319,7 @@ def test_unreadable_files_are_one_line_errors(tmp_path, monkeypatch, capsys):
 
 
 def test_pso_failure_is_a_clean_exit_2(capsys):
-    from solvers.pso import PsoFailure
+    from solvers.pymoo_tools import PsoFailure
 
     def main(argv):
         raise PsoFailure("PSO (seed 0, 4 x 2): no feasible design found")

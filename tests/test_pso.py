@@ -10,7 +10,8 @@ from formulations.transmission import SearchBox
 from iotools.cycles import load_cycle
 from solvers.grid import run_grid
 from solvers.objective import DesignObjective
-from solvers.pso import PSO_DEFAULTS, PsoFailure, run_pso
+from solvers.pso import PSO_DEFAULTS, run_pso
+from solvers.pymoo_tools import PsoFailure
 
 # A small problem with the full problem's structure: UDDS plus two minutes of the Zibo_suburban
 # stand-in around its hardest interval, which the lowest-energy designs cannot deliver (so the
