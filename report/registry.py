@@ -279,6 +279,18 @@ TABLES: dict[str, TableSpec] = {s.stem: s for s in (
     ),
     TableSpec("pso_convergence", "transmission", L("PSO convergence."), table=False),
     TableSpec(
+        "ratios_nlp", "transmission",
+        L(r"The transmission design as an explicit NLP beside the PSO: eqs.~(16)--(21) in CasADi, solved by IPOPT "
+          r"from several starts (modes fixed from the rule-based schedule of the primary design, NEDC + UDDS), each "
+          r"answer re-simulated with the full backward model (DC-bus energy), and the paper's designs evaluated the "
+          r"same way."),
+        (Column("label", L("Run"), "text"), Column("status", L("IPOPT status"), "text"),
+         Column("k", L("$k$"), ".3f"), Column("i1", L("$i_1$"), ".3f"), Column("i0", L("$i_0$"), ".3f"),
+         Column("nlp_kwh", L("NLP [kWh]"), ".4f"), Column("simulated_kwh", L("simulated [kWh]"), ".4f"),
+         Column("trace_miss_steps", L("missed steps"), ".0f")),
+        only_listed=True,
+    ),
+    TableSpec(
         "controller", "controller",
         L(r"Every policy against dynamic programming on the held-out cycles, per design: DC-bus energy including "
           r"the rotor kinetic-energy and shift costs, its gap to DP, and mode changes per km beside DP's (ratio "
