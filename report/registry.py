@@ -299,7 +299,8 @@ TABLES: dict[str, TableSpec] = {s.stem: s for s in (
          Column("energy_kwh", L("[kWh]"), ".4f", L("Policy")), Column("dp_energy_kwh", L("DP [kWh]"), ".4f"),
          Column("gap_pct", L(r"Gap [\%]"), "+.3f"), Column("shifts_per_km", L("[1/km]"), ".2f", L("Shifts")),
          Column("dp_shifts_per_km", L("DP [1/km]"), ".2f", L("Shifts")), Column("shift_ratio", L("ratio"), ".2f",
-                                                                              L("Shifts"))),
+                                                                              L("Shifts")),
+         Column("trace_miss_steps", L("missed"), ".0f", L("Steps"))),
         hidden=("shifts",), group_by="design", max_rows=60, only_listed=True,
     ),
     TableSpec(

@@ -255,8 +255,9 @@ def _table(per_design: dict) -> pd.DataFrame:
             for c, v in b["cycles"].items():
                 rows.append({"design": n, "policy": p, "cycle": c, **{k: v[k] for k in (
                     "energy_kwh", "dp_energy_kwh", "gap_pct", "shifts", "shifts_per_km", "dp_shifts_per_km",
-                    "shift_ratio")}})
+                    "shift_ratio")}, "trace_miss_steps": int(v.get("trace_miss_steps", 0))})
             rows.append({"design": n, "policy": p, "cycle": "heldout total", "energy_kwh": b["heldout_energy_kwh"],
                          "dp_energy_kwh": b["heldout_dp_energy_kwh"], "gap_pct": b["heldout_gap_pct"],
-                         "shift_ratio": b["max_shift_ratio"]})
+                         "shift_ratio": b["max_shift_ratio"],
+                         "trace_miss_steps": sum(int(v.get("trace_miss_steps", 0)) for v in b["cycles"].values())})
     return pd.DataFrame(rows)

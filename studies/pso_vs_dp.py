@@ -421,23 +421,29 @@ def _table(r: dict, grid_best: PlanetaryDesign) -> pd.DataFrame:
     """One tidy table: design level (PSO vs grid), control level per cycle (rule vs DP), joint bounds."""
     rows = []
     pso, grid = r["pso"], r["grid"]
+    # intervals no design of this car can follow (excused from the PSO's feasibility, never hidden)
+    misses = r["objective"]["excused_steps"]
+    total_misses = int(sum(misses.values()))
     for key in ("k", "i1", "i0"):
         rows.append({"level": "design", "item": key, "cycle": "", "candidate": pso[key], "reference": grid[key],
                      "gap_pct": None, "unit": "-", "note": "candidate: PSO; reference: grid optimum"})
     rows.append({"level": "design", "item": "energy", "cycle": "+".join(r["objective"]["cycles"]),
                  "candidate": pso["energy_kwh"], "reference": grid["energy_kwh"], "gap_pct": r["design_gap_pct"],
-                 "unit": "kWh", "note": "rule-based + optimal split, DC-bus energy (eq. (17))"})
+                 "unit": "kWh", "note": "rule-based + optimal split, DC-bus energy (eq. (17))",
+                 "trace_miss_steps": total_misses})
     for name, c in r["per_cycle"].items():
         rows.append({"level": "control", "item": "energy", "cycle": name, "candidate": c["rule_energy_kwh"],
                      "reference": c["dp_energy_kwh"], "gap_pct": c["control_gap_pct"], "unit": "kWh",
                      "note": f"candidate: rule-based ({c['rule_shifts']} shifts); reference: DP ({c['dp_shifts']} "
-                             "shifts); DC-bus energy incl. transitions"})
+                             "shifts); DC-bus energy incl. transitions",
+                     "trace_miss_steps": int(misses.get(name, 0))})
     rows.append({"level": "control", "item": "energy", "cycle": "total", "candidate": r["rule_energy_kwh"],
                  "reference": r["dp_energy_kwh"], "gap_pct": r["control_gap_pct"], "unit": "kWh",
-                 "note": "PSO design"})
+                 "note": "PSO design", "trace_miss_steps": total_misses})
     lower, upper = r["joint_lower_bound_kwh"], r["joint_upper_bound_kwh"]
     rows.append({"level": "joint", "item": "energy", "cycle": "total", "candidate": upper, "reference": lower,
                  "gap_pct": None if lower is None else 100.0 * (upper - lower) / upper, "unit": "kWh",
                  "note": "candidate: PSO design + rule (upper bound); reference: lowest DP energy over the "
-                         f"{r['joint']['resolution']:g} design lattice and the PSO and grid designs (lower bound)"})
+                         f"{r['joint']['resolution']:g} design lattice and the PSO and grid designs (lower bound)",
+                 "trace_miss_steps": total_misses})
     return pd.DataFrame(rows)
