@@ -79,7 +79,7 @@ def bench_split(quick: bool) -> dict[str, float | None]:
 
     def dual_steps(design):
         powertrain = DualMotorPowertrain(mg1, mg2, design.k, design.i1, design.i0)
-        dual = simulate_dual(cycle, vehicle, powertrain, battery=False, demand=demand).mode[0] == MODE_DUAL
+        dual = simulate_dual(cycle, vehicle, powertrain, battery=None, demand=demand).mode[0] == MODE_DUAL
         omega_c = demand.omega_rad_s[dual] * design.i0
         torque_c = carrier_torque_nm(demand.torque_nm[dual], design.i0, vehicle.transmission_efficiency)
         return build_split_problem(mg1, mg2, design.k, design.i1, omega_c, torque_c)
@@ -243,7 +243,7 @@ def bench_policies(quick: bool) -> dict[str, float | None]:
     bank = RuleBank(strategy, thr1, thr1 + rng.uniform(5.0, 60.0, 50), rng.uniform(0.0, 4.0, 50))
 
     def rule_tuned():
-        res = simulate_dual(c, vehicle, pt, bank, battery=False, demand=demand)
+        res = simulate_dual(c, vehicle, pt, bank, battery=None, demand=demand)
         return trajectory_transitions(costs, res.mode, res.omega_mg1_rad_s, res.omega_mg2_rad_s)
 
     out["policy_rule_tuned_udds_ms"] = 1e3 * best_of(rule_tuned, repeat) / 50

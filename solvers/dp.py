@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from formulations.battery import BatteryPack
 from formulations.cycle import DriveCycle
 from formulations.demand import WheelDemand, wheel_demand
 from formulations.errors import InputError
@@ -34,7 +35,7 @@ from solvers.dp_states import (
     DpStates,
     dp_states,
 )
-from solvers.simulate import simulate_dual
+from solvers.simulate import PAPER_PACK, simulate_dual
 from solvers.simulation_result import ForcedPolicy, SimulationResult
 
 _RECURSION_CHECK_REL = 1e-9
@@ -238,7 +239,7 @@ def solve_dp(
         sl = slice(start, start + per_call)
         sub = DualMotorPowertrain(powertrain.mg1, powertrain.mg2, powertrain.k[sl], powertrain.i1[sl],
                                   powertrain.i0[sl])
-        rule = simulate_dual(cycle, vehicle, sub, strategy, battery=False, demand=demand)
+        rule = simulate_dual(cycle, vehicle, sub, strategy, battery=None, demand=demand)
         refs = [ForcedPolicy(np.asarray(r.mode)[sl], np.asarray(r.omega_mg1_rad_s)[sl]) for r in references]
         states = dp_states(cycle, vehicle, sub, strategy, demand, n_speeds, rule, shortfall_penalty,
                            overspeed_penalty_j, references=refs)
@@ -280,7 +281,7 @@ def _account(states: DpStates, path, objective, costs, rule: SimulationResult, d
 
 
 def resimulate(dp: DpResult, vehicle: Vehicle, powertrain: DualMotorPowertrain, strategy: RuleBasedStrategy,
-               battery=True, soc_init: float = 0.9, demand: WheelDemand | None = None):
+               battery: BatteryPack | None = PAPER_PACK, soc_init: float = 0.9, demand: WheelDemand | None = None):
     """Re-simulate the DP's optimal policy, with the battery by default.
 
     Parameters
@@ -293,8 +294,8 @@ def resimulate(dp: DpResult, vehicle: Vehicle, powertrain: DualMotorPowertrain, 
         The designs the DP was solved for.
     strategy : RuleBasedStrategy
         Regeneration rule and split settings of the simulator.
-    battery : bool or BatteryPack
-        As in :func:`~solvers.simulate.simulate_dual`: ``True`` for the paper's pack, ``False`` for none.
+    battery : BatteryPack or None
+        As in :func:`~solvers.simulate.simulate_dual`: the pack (default the shipped one), ``None`` for none.
     soc_init : float
         Initial state of charge, 0–1.
     demand : WheelDemand, optional
@@ -323,7 +324,7 @@ def evaluate_dp(
     soc_init: float = 0.9,
     n_speeds: int = DEFAULT_N_SPEEDS,
     costs: TransitionCosts | None = None,
-    battery=True,
+    battery: BatteryPack | None = PAPER_PACK,
 ) -> dict:
     """The DP-optimal control of one design, re-simulated with the battery (``studies.evaluate --strategy dp``).
 
@@ -343,8 +344,8 @@ def evaluate_dp(
         Speed-coupling grid states per interval.
     costs : TransitionCosts, optional
         Transition costs; default :meth:`TransitionCosts.for_powertrain`.
-    battery : bool or BatteryPack
-        Battery of the re-simulations (``True``: the paper's pack).
+    battery : BatteryPack or None
+        Battery of the re-simulations (default the shipped pack; ``None``: none).
 
     Returns
     -------

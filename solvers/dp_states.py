@@ -169,7 +169,7 @@ def dp_states(
     shape = (n_d, n_t)
     # 1. the torques speed coupling delivers at each interval, whatever the split. NaN speeds make the
     #    simulator's "regeneration without gain" test false, so the delivered torques are reported as is.
-    probe = simulate_dual(cycle, vehicle, powertrain, strategy, battery=False, demand=demand,
+    probe = simulate_dual(cycle, vehicle, powertrain, strategy, battery=None, demand=demand,
                           policy=ForcedPolicy(np.full(shape, MODE_DUAL), np.full(shape, np.nan)))
     t1, t2 = probe.torque_mg1_nm, probe.torque_mg2_nm
     omega_c = demand.omega_rad_s[None, :] * i0  # carrier speed (final drive)
@@ -230,7 +230,7 @@ def _forced(cycle, vehicle, powertrain, strategy, demand, modes, w1_rows):
     returns ω1, ω2, DC-bus energy and missed wheel energy per (design, step, mode)."""
     n_d, n_m, n_t = w1_rows.shape
     mode_rows = np.broadcast_to(np.tile(modes, n_d)[:, None], (n_d * n_m, n_t))
-    res = simulate_dual(cycle, vehicle, _repeat_powertrain(powertrain, n_m), strategy, battery=False,
+    res = simulate_dual(cycle, vehicle, _repeat_powertrain(powertrain, n_m), strategy, battery=None,
                         demand=demand, policy=ForcedPolicy(mode_rows, w1_rows.reshape(n_d * n_m, n_t)))
 
     def per_state(a):  # (n_d*n_m, T) -> (n_d, T, n_m)

@@ -16,13 +16,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from formulations.battery import BatteryPack
 from formulations.cycle import DriveCycle
 from formulations.errors import InputError
 from formulations.planetary import DualMotorPowertrain, carrier_torque_nm
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import ms_to_kmh
 from formulations.vehicle import Vehicle, road_load_force_n
-from solvers.simulate import simulate_dual
+from solvers.simulate import PAPER_PACK, simulate_dual
 from solvers.simulation_result import SimulationResult
 from solvers.tractive_force import carrier_capacity_nm, equivalent_mass_kg, kinematic_max_speed_ms, max_tractive_force_n
 
@@ -169,7 +170,7 @@ def simulate_forward(
     strategy: RuleBasedStrategy | None = None,
     driver: PIDriver | None = None,
     dt_s: float = DEFAULT_DT_S,
-    battery=True,
+    battery: BatteryPack | None = PAPER_PACK,
     soc_init: float = 0.9,
 ) -> ForwardResult:
     """Drive a cycle with a PI driver in the car of one design.
@@ -188,8 +189,8 @@ def simulate_forward(
         The driver (default gains if omitted).
     dt_s : float
         Time step, s (the cycle is interpolated linearly between its samples).
-    battery : bool or BatteryPack
-        As in :func:`~solvers.simulate.simulate_dual` (``True``: the paper's pack).
+    battery : BatteryPack or None
+        As in :func:`~solvers.simulate.simulate_dual` (default the shipped pack; ``None``: none).
     soc_init : float
         Initial state of charge, 0–1.
 
@@ -331,7 +332,7 @@ def compare_with_backward(
     driver: PIDriver | None = None,
     dt_s: float = DEFAULT_DT_S,
     soc_init: float = 0.9,
-    battery=True,
+    battery: BatteryPack | None = PAPER_PACK,
 ) -> tuple[dict, ForwardResult]:
     """Set the forward run beside the backward model on the same cycle (ΔSOC × nominal pack energy).
 
@@ -351,8 +352,8 @@ def compare_with_backward(
         Time step of the forward run, s.
     soc_init : float
         Initial state of charge, 0–1.
-    battery : bool or BatteryPack
-        As in :func:`~solvers.simulate.simulate_dual` (``True``: the paper's pack).
+    battery : BatteryPack or None
+        As in :func:`~solvers.simulate.simulate_dual` (default the shipped pack; ``None``: none).
 
     Returns
     -------

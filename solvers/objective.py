@@ -32,7 +32,7 @@ from formulations.vehicle import Vehicle
 from iotools.builders import MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.components import make_motor
 from iotools.cycles import PAPER_CYCLE_STAND_INS, load_cycle
-from solvers.simulate import simulate_dual
+from solvers.simulate import PAPER_PACK, simulate_dual
 from solvers.trace import judge_trace
 
 PAPER_OBJECTIVE_CYCLES = ("China_CITY", "Zibo_suburban", "UDDS")  # section 3.3.2 (2)
@@ -341,7 +341,7 @@ class DesignObjective:
 
     def _simulate(self, cycle: DriveCycle, demand: WheelDemand, excused: np.ndarray, x: np.ndarray):
         powertrain = DualMotorPowertrain(self.mg1, self.mg2, x[:, 0], x[:, 1], x[:, 2])
-        battery = (self.battery or True) if self.measure == "soc" else False
+        battery = (self.battery or PAPER_PACK) if self.measure == "soc" else None
         result = simulate_dual(cycle, self.vehicle, powertrain, self.strategy, battery=battery,
                                soc_init=self.soc_init, demand=demand)
         miss = result.trace_miss_mask()  # the steps summary()["trace_miss"] counts

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from formulations.battery import BatteryPack
 from formulations.cycle import DriveCycle
 from formulations.demand import WheelDemand, wheel_demand
 from formulations.errors import InputError
@@ -53,7 +54,7 @@ from formulations.units import J_PER_KWH, ms_to_kmh
 from formulations.vehicle import Vehicle
 from solvers.dp_costs import MODE_REST, TransitionCosts, is_shift, trajectory_transitions, transition_cost_j
 from solvers.dp_states import DEFAULT_OVERSPEED_PENALTY_J, DEFAULT_SHORTFALL_PENALTY, DpStates
-from solvers.simulate import regen_without_gain, simulate_dual
+from solvers.simulate import PAPER_PACK, regen_without_gain, simulate_dual
 from solvers.simulation_result import TRACE_MISS_RELATIVE, ForcedPolicy, SimulationResult
 from solvers.split import SplitProblem, park_idle_sun, solve_split_grid
 
@@ -140,7 +141,7 @@ def mode_table(
     k, i1, i0 = powertrain.column("k"), powertrain.column("i1"), powertrain.column("i0")
     # one simulator call, rows MG1, MG2, speed coupling per design (NaN split: torques only, no gain test)
     modes = np.broadcast_to(np.tile(POLICY_STATES, n_d)[:, None], (3 * n_d, n_t))
-    res = simulate_dual(cycle, vehicle, _repeat(powertrain, 3), strategy, battery=False, demand=demand,
+    res = simulate_dual(cycle, vehicle, _repeat(powertrain, 3), strategy, battery=None, demand=demand,
                         policy=ForcedPolicy(modes, np.full((3 * n_d, n_t), np.nan)), auxiliary_power_w=0.0)
 
     def rows(a, m):  # (3n, T) -> (n, T) of state m
@@ -403,7 +404,7 @@ def run_policy(
     tuned: TunedRule | Sequence[TunedRule] | None = None,
     instant: InstantPolicy | None = None,
     costs: TransitionCosts | None = None,
-    battery=True,
+    battery: BatteryPack | None = PAPER_PACK,
     soc_init: float = 0.9,
     demand: WheelDemand | None = None,
 ) -> PolicyRun:
@@ -428,8 +429,8 @@ def run_policy(
         ``instant``: its parameters.
     costs : TransitionCosts, optional
         Transition costs (default :meth:`TransitionCosts.for_powertrain`).
-    battery : bool or BatteryPack
-        As in :func:`~solvers.simulate.simulate_dual`.
+    battery : BatteryPack or None
+        As in :func:`~solvers.simulate.simulate_dual` (default the shipped pack; ``None``: none).
     soc_init : float
         Initial SOC, 0–1.
     demand : WheelDemand, optional

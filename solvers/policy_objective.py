@@ -55,7 +55,7 @@ class PolicyObjective(DesignObjective):
         powertrain = DualMotorPowertrain(self.mg1, self.mg2, x[:, 0], x[:, 1], x[:, 2])
         costs = TransitionCosts.for_powertrain(powertrain)
         if self.policy == "rule":
-            res = simulate_dual(cycle, self.vehicle, powertrain, self.strategy, battery=False, demand=demand,
+            res = simulate_dual(cycle, self.vehicle, powertrain, self.strategy, battery=None, demand=demand,
                                 auxiliary_power_w=0.0)
             trans, _, _ = trajectory_transitions(costs, res.mode, res.omega_mg1_rad_s, res.omega_mg2_rad_s)
             energy_j = (res.battery_power_w * res.dt_s).sum(axis=1) + trans

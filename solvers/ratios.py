@@ -67,7 +67,7 @@ def reference_steps(cycles: Sequence[DriveCycle], vehicle: Vehicle, powertrain: 
     eta = vehicle.transmission_efficiency
     for c_idx, cycle in enumerate(cycles):
         demand = wheel_demand(cycle, vehicle)
-        ref = simulate_dual(cycle, vehicle, powertrain, strategy, battery=False, demand=demand)
+        ref = simulate_dual(cycle, vehicle, powertrain, strategy, battery=None, demand=demand)
         tau = carrier_torque_nm(demand.torque_nm, 1.0, eta)  # ∝ 1/i0: the carrier torque is tau/i0
         miss = ref.trace_miss_mask()[0]
         ref_miss[cycle.name] = miss

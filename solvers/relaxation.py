@@ -113,13 +113,13 @@ def mode_costs(cycle: DriveCycle, vehicle: Vehicle, powertrain: DualMotorPowertr
     """
     strategy = strategy or RuleBasedStrategy()
     demand = wheel_demand(cycle, vehicle)
-    rule = simulate_dual(cycle, vehicle, powertrain, strategy, battery=False, demand=demand)
+    rule = simulate_dual(cycle, vehicle, powertrain, strategy, battery=None, demand=demand)
     certified = motors_supported(powertrain.mg1, powertrain.mg2)  # convex parametric loss
     shape = rule.mode.shape + (N_MODES,)
     energy, lower, allowed = np.zeros(shape), np.zeros(shape), np.zeros(shape, dtype=bool)
     for m in range(N_MODES):
         forced = _PreferModeStrategy(**{f.name: getattr(strategy, f.name) for f in fields(RuleBasedStrategy)}, mode=m)
-        res = simulate_dual(cycle, vehicle, powertrain, forced, battery=False, demand=demand)
+        res = simulate_dual(cycle, vehicle, powertrain, forced, battery=None, demand=demand)
         e = res.battery_power_w * res.dt_s / J_PER_KWH
         energy[..., m] = e
         gap_w = _split_gap_w(res, powertrain, demand.omega_rad_s) if m == MODE_DUAL and certified else 0.0

@@ -43,6 +43,7 @@ from iotools.builders import paper_pack
 from solvers.simulation_result import ForcedPolicy, SimulationResult
 from solvers.split import build_split_problem, park_idle_sun, solve_split
 
+PAPER_PACK = paper_pack()  # the default pack: the shipped set-up's (data/configs/battery.toml)
 _CAPACITY_MARGIN = 1.0 - 1e-9  # keep a delivered torque strictly inside the sampled capacity
 
 
@@ -71,7 +72,7 @@ def simulate_dual(
     vehicle: Vehicle,
     powertrain: DualMotorPowertrain,
     strategy: RuleBasedStrategy | None = None,
-    battery: BatteryPack | None | bool = True,
+    battery: BatteryPack | None = PAPER_PACK,
     soc_init: float = 0.9,
     policy: ForcedPolicy | None = None,
     demand: WheelDemand | None = None,
@@ -90,9 +91,9 @@ def simulate_dual(
     strategy : RuleBasedStrategy, optional
         Mode shift (with hysteresis and fallback), regeneration and the split of eq. (26); default settings
         if omitted.
-    battery : BatteryPack or bool or None
-        ``True`` uses the paper's pack, ``False``/``None`` skips the battery (terminal power only), or pass a
-        :class:`BatteryPack`.
+    battery : BatteryPack or None
+        The pack (default :data:`PAPER_PACK`, the shipped set-up's); ``None`` skips the battery (terminal
+        power only).
     soc_init : float
         Initial state of charge, 0–1.
     policy : ForcedPolicy, optional
@@ -195,7 +196,7 @@ def simulate_single(
     vehicle: Vehicle,
     powertrain: SingleMotorPowertrain,
     regen: bool = True,
-    battery: BatteryPack | None | bool = True,
+    battery: BatteryPack | None = PAPER_PACK,
     soc_init: float = 0.9,
     demand: WheelDemand | None = None,
     auxiliary_power_w=None,
@@ -212,8 +213,8 @@ def simulate_single(
         The motor and its final drive.
     regen : bool
         Regenerative braking through the motor.
-    battery : BatteryPack or bool or None
-        ``True`` uses the paper's pack, ``False``/``None`` skips the battery, or pass a :class:`BatteryPack`.
+    battery : BatteryPack or None
+        The pack (default :data:`PAPER_PACK`); ``None`` skips the battery.
     soc_init : float
         Initial state of charge, 0–1.
     demand : WheelDemand, optional
@@ -315,9 +316,7 @@ def _account(
     than asked, the torques are cut to what it does (:func:`_fit_to_pack`)."""
     pack = None
     limited = None
-    if battery is True:
-        battery = paper_pack()
-    if battery:
+    if battery is not None:
         base = p1 + p2 if aux is None else p1 + p2 + aux
         pack = simulate_pack(battery, base, demand.dt_s, soc_init)
         if pack.limited.any() and ops:
@@ -329,8 +328,6 @@ def _account(
             motor_loss = sum(p - t * w for p, (_, w, t) in zip(p_motors, ops, strict=True))
         else:
             limited = pack.limited
-    else:
-        battery = None
     wheel_omega = demand.omega_rad_s[None, :]
     carrier_power = delivered_c * (wheel_omega * i0)
     # carrier -> wheel through η_t (×η_t driving, ÷η_t braking: the motors see less braking power)

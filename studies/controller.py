@@ -132,7 +132,7 @@ def run(ctx: StudyContext) -> StudyResult:
     for cname in heldout:
         cycle = load_cycle(cname)
         runs = {p: run_policy(p, cycle, vehicle, powertrain, strategy, tuned=tuned, instant=instant, costs=costs,
-                              battery=False) for p in POLICY_NAMES}
+                              battery=None) for p in POLICY_NAMES}
         dp = solve_dp(cycle, vehicle, powertrain, strategy, dp_speeds, costs,
                       references=[runs["rule-tuned"].trajectory(), runs["instant"].trajectory()])
         km = cycle.distance_km
@@ -223,7 +223,7 @@ def _timeline(ctx, vehicle, strategy, design, mg1, mg2, policy, tuned, instant, 
     cycle = load_cycle("UDDS")
     pt = DualMotorPowertrain(mg1, mg2, design.k, design.i1, design.i0)
     costs = TransitionCosts.for_powertrain(pt)
-    run = run_policy(policy, cycle, vehicle, pt, strategy, tuned=tuned, instant=instant, costs=costs, battery=False)
+    run = run_policy(policy, cycle, vehicle, pt, strategy, tuned=tuned, instant=instant, costs=costs, battery=None)
     dp = solve_dp(cycle, vehicle, pt, strategy, dp_speeds, costs, references=[run.trajectory()])
     table = pd.DataFrame({
         "t_s": cycle.time_s[:-1], "speed_kmh": ms_to_kmh(cycle.mean_speed_ms),

@@ -164,7 +164,7 @@ def _control_level(ctx: StudyContext, objective: DesignObjective, design: Planet
         run = None
         if policy is not None:
             run = run_policy(policy, cycle, objective.vehicle, powertrain, objective.strategy, costs=costs,
-                             battery=False, **(policy_options or {}))
+                             battery=None, **(policy_options or {}))
         dp = solve_dp(cycle, objective.vehicle, powertrain, objective.strategy, n_speeds, costs,
                       references=[run.trajectory()] if run is not None else ())
         resim, resim_j = resimulate(dp, objective.vehicle, powertrain, objective.strategy, battery=battery,

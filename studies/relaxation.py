@@ -46,7 +46,7 @@ def run(ctx: StudyContext) -> StudyResult:
             "shift_budget": bound.shift_budget,
             "certified": bound.certified,
             # the rule-based run the bound is compared with: its missed steps (the energies cover less than the cycle)
-            "trace_miss_steps": int(simulate_dual(cycle, vehicle, powertrain, strategy, battery=False)
+            "trace_miss_steps": int(simulate_dual(cycle, vehicle, powertrain, strategy, battery=None)
                                     .trace_miss_mask()[0].sum()),
             **design.as_dict(),
         }

@@ -211,7 +211,7 @@ def trace_report(ctx: StudyContext, designs: dict[str, PlanetaryDesign]) -> dict
     for cycle, excused in zip(objective.cycles, (unavoidable_miss(wheel_demand(c, objective.vehicle), objective.vehicle,
                                                                   objective.mg1.spec, objective.mg2.spec)
                                                  for c in objective.cycles), strict=True):
-        res = simulate_dual(cycle, objective.vehicle, powertrain, objective.strategy, battery=False)
+        res = simulate_dual(cycle, objective.vehicle, powertrain, objective.strategy, battery=None)
         miss = res.trace_miss_mask()
         band = judge_trace(cycle, objective.vehicle, powertrain, miss, rule, objective.strategy)
         strict = judge_trace(cycle, objective.vehicle, powertrain, miss, "strict", objective.strategy, excused)

@@ -67,7 +67,7 @@ def test_dp_is_never_worse_than_the_rule_based_strategy(solved):
 
 
 def test_the_rules_trajectory_is_on_the_dp_grid(cycle, solved):
-    rule = simulate_dual(cycle, VEHICLE, _powertrain(), STRATEGY, battery=False)
+    rule = simulate_dual(cycle, VEHICLE, _powertrain(), STRATEGY, battery=None)
     s = solved.states
     state = np.where(rule.mode == MODE_DUAL, s.mode.size - 1, rule.mode)
     along = np.take_along_axis(s.stage_energy_j, state[..., None], axis=2)[..., 0]
@@ -77,7 +77,7 @@ def test_the_rules_trajectory_is_on_the_dp_grid(cycle, solved):
 
 
 def test_resimulated_policy_reproduces_the_dp(cycle, solved):
-    res, resim_j = resimulate(solved, VEHICLE, _powertrain(), STRATEGY, battery=True)
+    res, resim_j = resimulate(solved, VEHICLE, _powertrain(), STRATEGY)
     np.testing.assert_allclose(resim_j, solved.dc_energy_j, rtol=1e-9)
     s = solved.states
     along = np.take_along_axis(s.stage_energy_j, solved.state[..., None], axis=2)[..., 0]
@@ -89,7 +89,7 @@ def test_resimulated_policy_reproduces_the_dp(cycle, solved):
 def test_fast_state_costs_equal_simulating_every_state(cycle):
     demand = wheel_demand(cycle, VEHICLE)
     pt = _powertrain(DESIGNS[:2])
-    rule = simulate_dual(cycle, VEHICLE, pt, STRATEGY, battery=False, demand=demand)
+    rule = simulate_dual(cycle, VEHICLE, pt, STRATEGY, battery=None, demand=demand)
     fast = dp_states(cycle, VEHICLE, pt, STRATEGY, demand, 11, rule)
     ref = dp_states(cycle, VEHICLE, pt, STRATEGY, demand, 11, rule, via_simulator=True)
     for name in ("omega_mg1", "omega_mg2", "stage_energy_j", "stage_penalty_j", "shortfall_j"):

@@ -41,7 +41,7 @@ def test_energy_is_the_simulators_dc_bus_energy(udds):
     obj = DesignObjective(cycles=[udds])
     x = np.array([[2.4, 1.9, 4.1], [2.6, 1.9, 3.7]])
     v = obj.evaluate(x)
-    r = simulate_dual(udds, obj.vehicle, DualMotorPowertrain(obj.mg1, obj.mg2, *x.T), battery=False)
+    r = simulate_dual(udds, obj.vehicle, DualMotorPowertrain(obj.mg1, obj.mg2, *x.T), battery=None)
     expected = (r.battery_power_w * r.dt_s).sum(axis=1) / J_PER_KWH
     np.testing.assert_array_equal(v.per_cycle_kwh[:, 0], expected)  # same call, same numbers
     np.testing.assert_array_equal(v.constraints[:, :3], constraint_values(*x.T, obj.vehicle, MG1_SPEC, MG2_SPEC))
@@ -64,7 +64,7 @@ def test_trace_miss_is_a_constraint_and_agrees_with_the_summary(hard_slice):
     x = np.array([[PAPER_OPTIMIZED_DESIGN.k, PAPER_OPTIMIZED_DESIGN.i1, PAPER_OPTIMIZED_DESIGN.i0],
                   [2.2, 2.2, 3.4]])
     v = obj.evaluate(x)
-    r = simulate_dual(hard_slice, obj.vehicle, DualMotorPowertrain(obj.mg1, obj.mg2, *x.T), battery=False)
+    r = simulate_dual(hard_slice, obj.vehicle, DualMotorPowertrain(obj.mg1, obj.mg2, *x.T), battery=None)
     assert v.miss_steps[:, 0].tolist() == [r.summary(i)["trace_miss"]["steps"] for i in range(2)] == [1, 0]
     assert v.constraints[0, 3] > 0 and v.constraints[1, 3] == 0
     assert v.feasible.tolist() == [False, True]

@@ -119,9 +119,9 @@ def test_hysteresis_latch_and_rule_bank_match_the_rule():
     for i, (a, b, h) in enumerate(sets):
         np.testing.assert_array_equal(modes[i], RuleBasedStrategy(a, b, h).preferred_modes(speeds))
         np.testing.assert_array_equal(hysteresis_latch(speeds, [a], [h])[0], modes[i] != 0)
-    res_bank = simulate_dual(SHORT, VEHICLE, _pt(np.repeat(DESIGNS[:1], 3, axis=0)), bank, battery=False)
+    res_bank = simulate_dual(SHORT, VEHICLE, _pt(np.repeat(DESIGNS[:1], 3, axis=0)), bank, battery=None)
     for i, (a, b, h) in enumerate(sets):
-        single = simulate_dual(SHORT, VEHICLE, _pt(DESIGNS[0]), RuleBasedStrategy(a, b, h), battery=False)
+        single = simulate_dual(SHORT, VEHICLE, _pt(DESIGNS[0]), RuleBasedStrategy(a, b, h), battery=None)
         np.testing.assert_array_equal(res_bank.mode[i], single.mode[0])
         np.testing.assert_allclose(res_bank.battery_power_w[i], single.battery_power_w[0], rtol=0, atol=1e-6)
     with pytest.raises(InputError):
@@ -133,7 +133,7 @@ def test_rule_path_on_the_mode_table_is_the_simulators():
     sets = np.array([[30.0, 75.0, 2.0], [20.0, 38.0, 10.0]])
     m = rule_modes(table.speed_kmh, sets[:, 0], sets[:, 1], sets[:, 2], table.feasible, table.fallback)
     for c, (a, b, h) in enumerate(sets):
-        res = simulate_dual(SHORT, VEHICLE, _pt(), RuleBasedStrategy(a, b, h), battery=False)
+        res = simulate_dual(SHORT, VEHICLE, _pt(), RuleBasedStrategy(a, b, h), battery=None)
         np.testing.assert_array_equal(m[:, c], res.mode)
     cand = rule_candidates()
     assert cand.shape[1] == 3 and valid_rule(cand).all() and len(cand) > 300
@@ -265,7 +265,7 @@ def test_instant_is_within_one_percent_of_the_dp_on_other_cycles(name):
     # "within 1 % on any other cycle a user brings": cycles outside the controller study's sets (~10 s each)
     cycle = load_cycle(name)
     pt = _pt()
-    run = run_policy("instant", cycle, VEHICLE, pt, STRATEGY, battery=False)
+    run = run_policy("instant", cycle, VEHICLE, pt, STRATEGY, battery=None)
     dp = solve_dp(cycle, VEHICLE, pt, STRATEGY, 31, references=[run.trajectory()])
     gap = 100 * (run.dc_energy_j / dp.dc_energy_j - 1)
     assert np.all(gap >= -1e-7) and np.all(gap <= 1.0), gap

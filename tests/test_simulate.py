@@ -139,7 +139,7 @@ def random_cycle(draw):
 )
 def test_kinematics_and_envelopes(cycle, k, i1, i0, model):
     pt = _dual(model, np.array([[k, i1, i0]]))
-    result = simulate_dual(cycle, VEHICLE, pt, battery=False)
+    result = simulate_dual(cycle, VEHICLE, pt, battery=None)
     omega_c = wheel_demand(cycle, VEHICLE).omega_rad_s * i0
     mode = result.mode[0]
     w1, w2 = result.omega_mg1_rad_s[0], result.omega_mg2_rad_s[0]

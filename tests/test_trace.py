@@ -44,7 +44,7 @@ def test_no_miss_follows_the_trace_exactly():
 def test_a_few_short_misses_are_inside_the_band_a_weak_design_is_not():
     c = load_cycle("Zibo_suburban")
     pt = DualMotorPowertrain(MG1, MG2, np.array([2.4, 2.4]), np.array([1.8, 1.8]), np.array([4.1, 1.9]))
-    res = simulate_dual(c, VEHICLE, pt, STRATEGY, battery=False)
+    res = simulate_dual(c, VEHICLE, pt, STRATEGY, battery=None)
     miss = res.trace_miss_mask()
     assert miss[0].sum() >= 1 and miss[1].sum() > miss[0].sum()
     wltp = judge_trace(c, VEHICLE, pt, miss, "wltp", STRATEGY)
