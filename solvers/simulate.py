@@ -185,10 +185,8 @@ def simulate_dual(
 
     aux = _auxiliary_column(vehicle, auxiliary_power_w, powertrain.n_designs)
     ops = ((mg1, w1, t1), (mg2, w2, t2))
-    result = _account(cycle, demand, "dual", delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init, aux, ops)
-    result.mode = mode
-    result.adhesion_limited = _adhesion_limited(vehicle, demand)
-    return result
+    return _account(cycle, demand, "dual", delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init, aux, ops,
+                    mode, _adhesion_limited(vehicle, demand))
 
 
 def simulate_single(
@@ -253,11 +251,8 @@ def simulate_single(
         delivered, p, loss = (np.repeat(a, aux.shape[0], axis=0) for a in (delivered, p, loss))
     zeros = np.zeros_like(p)
     ops = ((motor, np.broadcast_to(omega, p.shape).copy(), delivered),)
-    result = _account(cycle, demand, "single", delivered, i0, eta, p, zeros, loss, battery, soc_init, aux, ops)
-    result.mode = np.zeros(p.shape, dtype=int)
-    result.omega_mg2_rad_s, result.torque_mg2_nm = zeros, zeros
-    result.adhesion_limited = _adhesion_limited(vehicle, demand)
-    return result
+    return _account(cycle, demand, "single", delivered, i0, eta, p, zeros, loss, battery, soc_init, aux, ops,
+                    np.zeros(p.shape, dtype=int), _adhesion_limited(vehicle, demand))
 
 
 def _fallback_table(rank: np.ndarray) -> np.ndarray:
@@ -306,14 +301,15 @@ def _split_options(strategy: RuleBasedStrategy) -> dict:
 
 
 def _account(
-    cycle, demand: WheelDemand, kind: str, delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init, aux=None,
-    ops=(),
+    cycle, demand: WheelDemand, kind: str, delivered_c, i0, eta, p1, p2, motor_loss, battery, soc_init, aux, ops,
+    mode, adhesion_limited,
 ) -> SimulationResult:
     """Energy books of a simulated cycle from the delivered carrier torque (final-drive input, N·m),
     the final drive ``i0`` (scalar or column), the motors' electrical powers (W) and the auxiliary
     load ``aux`` (a (rows, 1) column, W, or None). ``ops`` are the motors' ``(motor, ω, T)`` operating points
     (rad/s, N·m; the motor torques scale with the carrier torque): where the pack supplies or accepts less
-    than asked, the torques are cut to what it does (:func:`_fit_to_pack`)."""
+    than asked, the torques are cut to what it does (:func:`_fit_to_pack`). ``mode`` and ``adhesion_limited`` go
+    into the result as they are: it is built whole, never filled in afterwards."""
     pack = None
     limited = None
     if battery is not None:
@@ -341,20 +337,16 @@ def _account(
     battery_power = p1 + p2
     if aux is not None:
         battery_power = battery_power + aux
-    empty = np.zeros(0)
-    (_, w1, t1), *rest = ops if ops else ((None, empty, empty),)
-    result = SimulationResult(
-        cycle=cycle, powertrain=kind, dt_s=demand.dt_s, moving=demand.moving, mode=empty,
-        omega_mg1_rad_s=empty, torque_mg1_nm=empty, omega_mg2_rad_s=empty, torque_mg2_nm=empty,
+    (_, w1, t1), *rest = ops
+    w2, t2 = (rest[0][1], rest[0][2]) if rest else (np.zeros_like(p1), np.zeros_like(p1))  # single: no MG2
+    return SimulationResult(
+        cycle=cycle, powertrain=kind, dt_s=demand.dt_s, moving=demand.moving, mode=mode,
+        omega_mg1_rad_s=w1, torque_mg1_nm=t1, omega_mg2_rad_s=w2, torque_mg2_nm=t2,
         electrical_mg1_w=p1, electrical_mg2_w=p2, motor_loss_w=motor_loss, wheel_power_demand_w=demand_w,
         wheel_power_delivered_w=delivered_w, transmission_loss_w=transmission_loss, friction_brake_w=friction,
         shortfall_w=shortfall, battery_power_w=battery_power, pack=pack, battery=battery, auxiliary_w=aux,
-        battery_limited=limited,
+        battery_limited=limited, adhesion_limited=adhesion_limited,
     )
-    result.omega_mg1_rad_s, result.torque_mg1_nm = w1, t1
-    if rest:
-        result.omega_mg2_rad_s, result.torque_mg2_nm = rest[0][1], rest[0][2]
-    return result
 
 
 def _fit_to_pack(battery: BatteryPack, pack: PackTrace, dt_s, soc_init: float, aux, delivered_c, ops, powers,
