@@ -24,6 +24,27 @@ from solvers.dp_states import (
 )
 
 
+def per_step_minimum(stage_costs: np.ndarray) -> np.ndarray:
+    """The per-step lower bound of a stage-cost table: Σ over steps of each step's cheapest state.
+
+    Every trajectory through the table costs at least this when its transitions cost ≥ 0 (rest to
+    rest, the rotor kinetic-energy terms telescope; shifts cost ≥ 0). The one definition of the
+    per-step bound: the DP's pruning (:func:`per_step_bound_j`) and the relaxation's oracle
+    (:func:`solvers.relaxation.relaxation_bound`) both call it on their own tables.
+
+    Parameters
+    ----------
+    stage_costs : ndarray
+        Costs (..., n_steps, n_states), any energy unit; ``+inf`` where a state is excluded.
+
+    Returns
+    -------
+    ndarray
+        Shape (...): the bound, in the unit of ``stage_costs``.
+    """
+    return np.min(stage_costs, axis=-1).sum(axis=-1)
+
+
 def per_step_bound_j(
     cycle: DriveCycle,
     vehicle: Vehicle,
@@ -77,7 +98,7 @@ def per_step_bound_j(
         sub = DualMotorPowertrain(powertrain.mg1, powertrain.mg2, powertrain.k[sl], powertrain.i1[sl],
                                   powertrain.i0[sl])
         states = dp_states(cycle, vehicle, sub, strategy, demand, 0, None, shortfall_penalty, overspeed_penalty_j)
-        out.append(states.stage_cost_j.min(axis=2).sum(axis=1))
+        out.append(per_step_minimum(states.stage_cost_j))
     return np.concatenate(out)
 
 

@@ -29,6 +29,7 @@ from formulations.programs.split_problem import SplitProblem
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
+from solvers.dp_bounds import per_step_minimum
 from solvers.simulate import simulate_dual
 from solvers.simulation_result import SimulationResult
 from solvers.split_programs import certified_gap_w
@@ -259,7 +260,7 @@ def relaxation_bound(costs: ModeCosts, design: int = 0, solver: str = cp.CLARABE
     c, ok = costs.energy_lb_kwh[design], costs.allowed[design]
     budget = int(costs.rule_shifts[design])
     problem, parts = shift_lp(c, ok, budget)
-    oracle = float(np.sum(np.min(np.where(ok, c, np.inf), axis=1)))
+    oracle = float(per_step_minimum(np.where(ok, c, np.inf)))
     try:
         problem.solve(solver=solver)
         status = str(problem.status)
