@@ -358,6 +358,22 @@ class DualMotorPowertrain:
         arr = np.array([[d.k, d.i1, d.i0] if hasattr(d, "k") else d for d in designs], dtype=float)
         return cls(mg1, mg2, arr[:, 0], arr[:, 1], arr[:, 2])
 
+    def repeat(self, n: int) -> DualMotorPowertrain:
+        """Each design repeated ``n`` times in a row (design ``d`` becomes rows ``d·n … d·n + n − 1``).
+
+        Parameters
+        ----------
+        n : int
+            Repetitions per design (e.g. one row per mode or per candidate state).
+
+        Returns
+        -------
+        DualMotorPowertrain
+            The same motors with ``n_designs·n`` designs.
+        """
+        return DualMotorPowertrain(self.mg1, self.mg2, np.repeat(self.k, n), np.repeat(self.i1, n),
+                                   np.repeat(self.i0, n))
+
     def column(self, name: str) -> np.ndarray:
         """A design parameter as a column, to broadcast against time steps.
 

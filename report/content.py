@@ -9,18 +9,9 @@ from typing import Any
 from report.controller_section import controller_sentence, section_paragraphs
 from report.latex import Latex, fmt_number, is_number, join, latex_escape
 from report.registry import STATIC_PROVENANCE
-from report.views import sensitivity_rows, table7_model
+from report.views import nested_get, sensitivity_rows, table7_model
 
 NB = Latex("~")  # a non-breaking space between a number and its unit
-
-
-def _get(block: Any, *keys: str) -> Any:
-    """``block[k1][k2]...`` or None."""
-    for key in keys:
-        if not isinstance(block, dict):
-            return None
-        block = block.get(key)
-    return block
 
 
 def _n(value: Any, spec: str = "sig4") -> Latex:
@@ -47,7 +38,7 @@ def _sizing(s: dict) -> Latex | None:
 def _cycle_stats(c: dict) -> Latex | None:
     public = {
         name: e for name, e in c.items()
-        if isinstance(e, dict) and is_number(_get(e, "deviation", "avg_speed_kmh"))
+        if isinstance(e, dict) and is_number(nested_get(e, "deviation", "avg_speed_kmh"))
         and not str(e.get("data", "")).startswith("stand-in")
     }
     if not public:
@@ -94,7 +85,7 @@ def _design(d: dict) -> Latex:
 
 def _transmission(t: dict) -> Latex | None:
     parts: list[Any] = []
-    po, paper = t.get("paper_optimized"), _get(t, "paper", "optimized") or {}
+    po, paper = t.get("paper_optimized"), nested_get(t, "paper", "optimized") or {}
     if isinstance(po, dict):
         parts += ["Transmission: the paper's optimised design ", _design(po), " reaches ",
                   _n(po.get("max_speed_kmh"), ".1f"), NB, "km/h", *_paper(paper.get("max_speed_kmh")), " and ",
@@ -120,7 +111,7 @@ def _energy_entries(e: dict) -> dict[str, dict]:
 
 def _paper_saving(entry: dict) -> float | None:
     """The paper's saving for a cycle entry of energy_comparison, if the study carries it."""
-    for value in (_get(entry, "paper", "saving_pct"), entry.get("saving_pct_paper")):
+    for value in (nested_get(entry, "paper", "saving_pct"), entry.get("saving_pct_paper")):
         if is_number(value):
             return float(value)
     return None
@@ -182,7 +173,7 @@ def _sensitivity(rows: list, results: dict, label: str = "tab:energy-headline") 
     chosen, _ = table7_model(results)
     if chosen:
         own = data[data["motor_model"] == chosen]
-        regen = _get(results, "identification", "chosen", "regen")
+        regen = nested_get(results, "identification", "chosen", "regen")
         if isinstance(regen, bool) and (own["regen"] == regen).any():
             own = own[own["regen"] == regen]
         elif (own["regen"]).any():
@@ -209,7 +200,7 @@ def _identification(ident: dict) -> Latex | None:
     eligible = {n: m for n, m in models.items() if m.get("eligible", True)}
     c = models[chosen]
     others = sorted((m["holdout_error_pct"], n) for n, m in eligible.items() if n != chosen)
-    paper = _get(ident, "targets", "saving_pct_paper") or {}
+    paper = nested_get(ident, "targets", "saving_pct_paper") or {}
     parts: list[Any] = [
         "Motor model: the identification chose ", Latex(r"\texttt{"), chosen, Latex("}"),
         f", the lowest hold-out error of the {len(eligible)} candidate models: ",

@@ -10,10 +10,6 @@ from report.latex import Latex, fmt_number, is_number, join, latex_escape
 NB = Latex("~")
 
 
-def _n(value: Any, spec: str) -> Latex:
-    return fmt_number(value, spec)
-
-
 def controller_sentence(c: dict) -> Latex | None:
     """One sentence: the best policy's held-out gap to DP on each design, and how much the rule left on the table.
 
@@ -31,16 +27,16 @@ def controller_sentence(c: dict) -> Latex | None:
     best = c.get("best_policy")
     if not isinstance(per, dict) or not best or not is_number(c.get("best_heldout_gap_pct")):
         return None
-    items = [join([name, " ", _n(b["best_heldout_gap_pct"], ".2f"), NB, "%"]) for name, b in
+    items = [join([name, " ", fmt_number(b["best_heldout_gap_pct"], ".2f"), NB, "%"]) for name, b in
              per.items() if isinstance(b, dict) and is_number(b.get("best_heldout_gap_pct"))]
     parts: list[Any] = ["Controllers: the implementable policy ", Latex(r"\texttt{"), latex_escape(best), Latex("}"),
-                        " is ", _n(c["best_heldout_gap_pct"], ".2f"), NB, "% above dynamic programming on the "
+                        " is ", fmt_number(c["best_heldout_gap_pct"], ".2f"), NB, "% above dynamic programming on the "
                         "held-out cycles (", ", ".join(c.get("heldout_cycles", [])), ") with the default design "
                         "(per design: ", join(items, sep="; "), ")"]
     default = per.get("default", {})
     if is_number(default.get("controller_share_pct")) and is_number(default.get("rule_gap_pct")):
-        parts += ["; the rule of Fig.", NB, "4 spends ", _n(default["rule_gap_pct"], ".2f"), NB,
-                  "% more than DP there: ", _n(default["controller_share_pct"], ".2f"), NB,
+        parts += ["; the rule of Fig.", NB, "4 spends ", fmt_number(default["rule_gap_pct"], ".2f"), NB,
+                  "% more than DP there: ", fmt_number(default["controller_share_pct"], ".2f"), NB,
                   "% of the design's energy was the controller's (the policy saves it)"]
     return join([*parts, "."])
 
@@ -67,7 +63,8 @@ def codesign_sentence(p: dict) -> Latex | None:
     better = co.get("better_design", {})
     return join([
         "Co-design under ", Latex(r"\texttt{"), latex_escape(co.get("policy", "")), Latex("}"), ": ", Latex("$k="),
-        _n(d["k"], ".2f"), Latex("$, $i_1="), _n(d["i1"], ".2f"), Latex("$, $i_0="), _n(d["i0"], ".2f"),
+        fmt_number(d["k"], ".2f"), Latex("$, $i_1="), fmt_number(d["i1"], ".2f"), Latex("$, $i_0="),
+        fmt_number(d["i0"], ".2f"),
         Latex("$"), "; better design under the rule / the policy / DP: ",
         " / ".join(str(better.get(x, "?")) for x in ("rule", "policy", "dp")),
         " (the ranking ", "changes" if co.get("ranking_changed") else "does not change", ")."])

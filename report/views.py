@@ -31,7 +31,8 @@ class View:
     remarks: list[Latex] = field(default_factory=list)
 
 
-def _get(block, *keys):
+def nested_get(block, *keys):
+    """``block[k1][k2]...``, or None where a level is missing or not a dict."""
     for key in keys:
         if not isinstance(block, dict):
             return None
@@ -97,11 +98,11 @@ def table7_model(results: dict) -> tuple[str | None, str]:
     tuple of (str or None, str)
         The model name (``None`` when not recorded) and the key it was read from.
     """
-    model = _get(results, "energy_comparison", "motor_model")
+    model = nested_get(results, "energy_comparison", "motor_model")
     if isinstance(model, str) and model:
         return model, "results.json energy_comparison.motor_model"
     for keys in (("run", "motor_model"), ("run", "config", "motors", "model")):
-        model = _get(results, *keys)
+        model = nested_get(results, *keys)
         if isinstance(model, str) and model:
             return model, "the configured default (results.json " + ".".join(keys) + ")"
     return None, ""
@@ -113,8 +114,8 @@ def _cycles(data: pd.DataFrame) -> list[str]:
 
 
 def _paper_saving(results: dict, cycle: str):
-    entry = _get(results, "energy_comparison", cycle)
-    for value in (_get(entry, "paper", "saving_pct"), _get(entry, "saving_pct_paper")):
+    entry = nested_get(results, "energy_comparison", cycle)
+    for value in (nested_get(entry, "paper", "saving_pct"), nested_get(entry, "saving_pct_paper")):
         if is_number(value):
             return float(value)
     return None
@@ -309,7 +310,7 @@ def identification_models(frame: pd.DataFrame | None, results: dict, spec: Table
         data = data[data["kept"].map(_truthy)]
     if "holdout_error_pct" in data.columns:
         data = data.sort_values("holdout_error_pct", kind="stable", na_position="last")
-    chosen = _get(results, "identification", "chosen_model")
+    chosen = nested_get(results, "identification", "chosen_model")
     flags = data["chosen_model"].map(_truthy) if "chosen_model" in data.columns else data["model"].eq(chosen)
     data["model"] = [f"{m} (chosen)" if f else str(m) for m, f in zip(data["model"], flags, strict=True)]
     if "regen" in data.columns:
@@ -317,7 +318,7 @@ def identification_models(frame: pd.DataFrame | None, results: dict, spec: Table
     if "eligible" in data.columns:
         data["note"] = data["eligible"].map(lambda e: "" if _truthy(e) else "not a selectable motor model: "
                                             "reported beside the donors, cannot be the default")
-    paper = _get(results, "identification", "targets", "saving_pct_paper") or {}
+    paper = nested_get(results, "identification", "targets", "saving_pct_paper") or {}
     columns = [Column("model", L("Motor model"), "text"), Column("regen", L("Regen."), "text", align="c"),
                Column("aux_kw", L("Aux. [kW]"), ".3f", L("Fitted")),
                Column("loss_scale", L("Loss scale"), ".3f", L("Fitted")),

@@ -85,9 +85,6 @@ class DpStates:
 
 
 
-def _repeat_powertrain(powertrain: DualMotorPowertrain, n: int) -> DualMotorPowertrain:
-    return DualMotorPowertrain(powertrain.mg1, powertrain.mg2, np.repeat(powertrain.k, n),
-                               np.repeat(powertrain.i1, n), np.repeat(powertrain.i0, n))
 
 
 
@@ -230,7 +227,7 @@ def _forced(cycle, vehicle, powertrain, strategy, demand, modes, w1_rows):
     returns ω1, ω2, DC-bus energy and missed wheel energy per (design, step, mode)."""
     n_d, n_m, n_t = w1_rows.shape
     mode_rows = np.broadcast_to(np.tile(modes, n_d)[:, None], (n_d * n_m, n_t))
-    res = simulate_dual(cycle, vehicle, _repeat_powertrain(powertrain, n_m), strategy, battery=None,
+    res = simulate_dual(cycle, vehicle, powertrain.repeat(n_m), strategy, battery=None,
                         demand=demand, policy=ForcedPolicy(mode_rows, w1_rows.reshape(n_d * n_m, n_t)))
 
     def per_state(a):  # (n_d*n_m, T) -> (n_d, T, n_m)

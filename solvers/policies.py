@@ -95,9 +95,6 @@ class ModeTable:
         return np.argmin(self.states.stage_cost_j, axis=-1)
 
 
-def _repeat(powertrain: DualMotorPowertrain, n: int) -> DualMotorPowertrain:
-    return DualMotorPowertrain(powertrain.mg1, powertrain.mg2, np.repeat(powertrain.k, n),
-                               np.repeat(powertrain.i1, n), np.repeat(powertrain.i0, n))
 
 
 def mode_table(
@@ -141,7 +138,7 @@ def mode_table(
     k, i1, i0 = powertrain.column("k"), powertrain.column("i1"), powertrain.column("i0")
     # one simulator call, rows MG1, MG2, speed coupling per design (NaN split: torques only, no gain test)
     modes = np.broadcast_to(np.tile(POLICY_STATES, n_d)[:, None], (3 * n_d, n_t))
-    res = simulate_dual(cycle, vehicle, _repeat(powertrain, 3), strategy, battery=None, demand=demand,
+    res = simulate_dual(cycle, vehicle, powertrain.repeat(3), strategy, battery=None, demand=demand,
                         policy=ForcedPolicy(modes, np.full((3 * n_d, n_t), np.nan)), auxiliary_power_w=0.0)
 
     def rows(a, m):  # (3n, T) -> (n, T) of state m
