@@ -12,6 +12,7 @@ import math
 import numbers
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from formulations.errors import InputError
@@ -143,6 +144,21 @@ class BatteryPack:
         """R_pack/R_cell = n_s·C_cell/C_pack (dimensionless)."""
         return self.n_series * self.cell.capacity_ah / self.capacity_ah
 
+    @property
+    def ocv_table_v(self) -> np.ndarray:
+        """Pack open-circuit voltage at the cell table's SOC points, ``n_s·OCV_cell``, V."""
+        return self.n_series * self.cell.ocv_v
+
+    @property
+    def r_dis_table_ohm(self) -> np.ndarray:
+        """Pack discharge resistance at the cell table's SOC points, ``n_s·R_cell·C_cell/C_pack``, Ω."""
+        return self.resistance_scale * self.cell.r_dis_ohm
+
+    @property
+    def r_chg_table_ohm(self) -> np.ndarray:
+        """Pack charge resistance at the cell table's SOC points, Ω (scaled as the discharge one)."""
+        return self.resistance_scale * self.cell.r_chg_ohm
+
     def ocv_v(self, soc):
         """Pack open-circuit voltage.
 
@@ -156,7 +172,7 @@ class BatteryPack:
         float or ndarray
             ``n_s·OCV_cell(SOC)``, V.
         """
-        return self.n_series * np.interp(soc, self.cell.soc, self.cell.ocv_v)
+        return np.interp(soc, self.cell.soc, self.ocv_table_v)
 
     def resistance_ohm(self, soc, charging):
         """Pack resistance: the charge curve where ``charging``, else the discharge curve.
@@ -173,9 +189,9 @@ class BatteryPack:
         float or ndarray
             ``n_s·R_cell(SOC)·C_cell/C_pack``, Ω.
         """
-        r_dis = np.interp(soc, self.cell.soc, self.cell.r_dis_ohm)
-        r_chg = np.interp(soc, self.cell.soc, self.cell.r_chg_ohm)
-        return self.resistance_scale * np.where(charging, r_chg, r_dis)
+        r_dis = np.interp(soc, self.cell.soc, self.r_dis_table_ohm)
+        r_chg = np.interp(soc, self.cell.soc, self.r_chg_table_ohm)
+        return np.where(charging, r_chg, r_dis)
 
 
 @dataclass(frozen=True)
@@ -188,19 +204,15 @@ class PackTrace:
     soc: np.ndarray  # (n_designs, n_steps + 1), eq. (24)
     loss_w: np.ndarray  # I²·R ≥ 0
     over_limit: np.ndarray  # power above U²/(4R): current capped, recorded, never hidden
-    iterations: int
-    power_w: np.ndarray | None = None  # terminal power the pack delivered (> 0) or accepted (< 0), W
-    limited: np.ndarray | None = None  # steps where that is less than asked (power limit or SOC window)
+    power_w: np.ndarray  # terminal power the pack delivered (> 0) or accepted (< 0), W
+    limited: np.ndarray  # steps where that is less than asked (power limit, U²/(4R) or SOC window)
 
 
-def simulate_pack(
-    pack: BatteryPack, power_w, dt_s, soc_init: float, tol: float = 1e-13, max_iter: int = 50
-) -> PackTrace:
+def simulate_pack(pack: BatteryPack, power_w, dt_s, soc_init: float) -> PackTrace:
     """SOC by current integration, eqs. (24)–(25): ``SOC_{k+1} = SOC_k − I_k·dt_k/(3600·C)`` (C in Ah).
 
-    OCV and R of each interval are taken at the SOC at its start. Solved as a fixed point over
-    the whole cycle (vectorised; each sweep is a cumulative sum): the SOC trajectory is iterated
-    until it changes by less than ``tol``, which gives the sequential (explicit) result.
+    OCV and R of each interval are taken at the SOC at its start (explicit, one step after the other;
+    :func:`_pack_recursion`).
 
     Parameters
     ----------
@@ -212,22 +224,18 @@ def simulate_pack(
         Interval lengths (n_steps,), s.
     soc_init : float
         SOC at the start, in (0, 1].
-    tol : float
-        Convergence tolerance of the SOC trajectory (fraction).
-    max_iter : int
-        Largest number of sweeps.
 
     Returns
     -------
     PackTrace
         Current (A), OCV (V), resistance (Ω), SOC (n_designs, n_steps + 1), loss (W), the over-limit mask,
-        the number of sweeps, the terminal power delivered (W) and the steps where it is less than asked.
+        the terminal power delivered (W) and the steps where it is less than asked.
 
     Notes
     -----
-    The pack's limits bound the power: ``−max_charge_power_w ≤ P ≤ max_discharge_power_w`` and SOC stays in
-    ``[soc_min, soc_max]`` (when the fixed point leaves the window the recursion is re-run step by step with
-    the current clipped to the window). Inside the limits the result is the unlimited one, bit for bit.
+    The pack's limits bound the power: ``−max_charge_power_w ≤ P ≤ max_discharge_power_w``, at most U²/(4R),
+    and SOC stays in ``[soc_min, soc_max]`` (the current is clipped to what the window admits in the step).
+    Where no limit binds, the delivered power is the asked one, bit for bit.
     """
     if not 0.0 < soc_init <= 1.0:
         raise InputError(f"battery: soc_init must be in (0, 1], got {soc_init!r}")
@@ -236,62 +244,74 @@ def simulate_pack(
                          f"[soc_min, soc_max] = [{pack.soc_min:g}, {pack.soc_max:g}]", keys=("soc_init",))
     asked = np.atleast_2d(np.asarray(power_w, dtype=float))
     dt = np.asarray(dt_s, dtype=float)
-    charge_as = S_PER_H * pack.capacity_ah
-    # the pack's power limits bound what it delivers and accepts (np.clip leaves values inside them bit for bit)
-    p = np.clip(asked, -pack.max_charge_power_w, pack.max_discharge_power_w)
-    charging = p < 0.0
-    soc_start = np.full_like(p, soc_init)
-    for sweep in range(1, max_iter + 1):  # noqa: B007 - the count is returned
-        u = pack.ocv_v(soc_start)
-        r = pack.resistance_ohm(soc_start, charging)
-        disc = u * u - 4.0 * r * p
-        over = disc < 0.0
-        # I = 2P / (U + sqrt(U² − 4RP)): the root that tends to P/U for small R (stable near P = 0)
-        with np.errstate(divide="ignore"):  # r = 0 (an ideal cell) is never "over"
-            current = np.where(over, u / (2.0 * r), 2.0 * p / (u + np.sqrt(np.maximum(disc, 0.0))))
-        soc = soc_init - np.concatenate(
-            [np.zeros((p.shape[0], 1)), np.cumsum(current * dt, axis=1) / charge_as], axis=1
-        )
-        change = np.max(np.abs(soc[:, :-1] - soc_start)) if p.size else 0.0
-        soc_start = soc[:, :-1]
-        if change < tol:
-            break
-    else:
-        raise RuntimeError(f"battery SOC fixed point did not converge in {max_iter} sweeps (last change {change:.2e})")
-    if p.size and (soc.min() < pack.soc_min or soc.max() > pack.soc_max):
-        current, u, r, soc, over, p = _sequential_in_window(pack, p, dt, soc_init)
-    elif over.any():  # the capped current delivers the pack's largest power U²/(4R)
-        p = np.where(over, (u - current * r) * current, p)
-    limited = np.abs(p - asked) > 1e-9 * np.maximum(1.0, np.abs(asked))
-    p = np.where(limited, p, asked)
-    return PackTrace(current, u, r, soc, current * current * r, over, sweep, p, limited)
+    if asked.ndim != 2 or dt.shape != asked.shape[1:]:
+        raise InputError(f"battery: power_w {asked.shape} and dt_s {dt.shape} must be (n_designs, n_steps) and "
+                         "(n_steps,)")
+    out = _pack_recursion(np.ascontiguousarray(asked), np.ascontiguousarray(dt), float(soc_init),
+                          np.ascontiguousarray(pack.cell.soc, dtype=float), pack.ocv_table_v, pack.r_dis_table_ohm,
+                          pack.r_chg_table_ohm, S_PER_H * pack.capacity_ah, pack.soc_min, pack.soc_max,
+                          pack.max_discharge_power_w, pack.max_charge_power_w)
+    current, u, r, soc, over, p, limited = out
+    return PackTrace(current, u, r, soc, current * current * r, over, p, limited)
 
 
-def _sequential_in_window(pack: BatteryPack, p: np.ndarray, dt: np.ndarray, soc_init: float):
-    """Step-by-step eqs. (24)–(25) with the current bounded so that SOC stays in [soc_min, soc_max].
+@numba.njit(cache=True, nogil=True)
+def _pack_recursion(asked, dt, soc_init, soc_table, ocv_table, r_dis_table, r_chg_table, charge_as, soc_min,
+                    soc_max, p_dis_max, p_chg_max):  # pragma: no cover - compiled; tested through simulate_pack
+    """Eqs. (24)–(25) step by step for each design (Rint: ``P = (U − I·R)·I``, ``I = 2P/(U + √(U² − 4RP))``).
 
-    Used only when the vectorised fixed point leaves the window (the pack runs empty or full). Per step the
-    current is ``I = 2P/(U + sqrt(U² − 4RP))`` (capped at U/(2R)), then clipped to
-    ``[−(soc_max − SOC)·3600·C/dt, (SOC − soc_min)·3600·C/dt]`` A; the power is then ``(U − I·R)·I``, W.
-    Returns current (A), OCV (V), resistance (Ω), SOC (n_designs, n_steps + 1), over-limit mask and the
-    terminal power actually delivered (W).
+    Hand-written and compiled (numba) because the recursion is sequential in time: numpy can only iterate
+    it as a fixed point over the whole cycle (six sweeps of three table look-ups each), about ten times
+    slower than one pass. The power is first bounded by ``[−p_chg_max, p_dis_max]`` W; above U²/(4R) the
+    current is U/(2R) (flagged ``over``); then clipped to
+    ``[−(soc_max − SOC)·3600·C/dt, (SOC − soc_min)·3600·C/dt]`` A. Where a bound changes the delivered
+    power by more than 1e-9 relative it is ``limited`` and the delivered ``(U − I·R)·I`` is returned, else
+    the asked power itself.
     """
-    charge_as = S_PER_H * pack.capacity_ah
-    n_d, n_s = p.shape
+    n_d, n_s = asked.shape
     soc = np.empty((n_d, n_s + 1))
-    soc[:, 0] = soc_init
-    current, u_all, r_all, power = (np.empty_like(p) for _ in range(4))
-    over = np.zeros(p.shape, dtype=bool)
-    for k in range(n_s):
-        s_k, p_k = soc[:, k], p[:, k]
-        u = pack.ocv_v(s_k)
-        r = pack.resistance_ohm(s_k, p_k < 0.0)
-        disc = u * u - 4.0 * r * p_k
-        over[:, k] = disc < 0.0
-        with np.errstate(divide="ignore"):
-            i_k = np.where(over[:, k], u / (2.0 * r), 2.0 * p_k / (u + np.sqrt(np.maximum(disc, 0.0))))
-        i_k = np.clip(i_k, -(pack.soc_max - s_k) * charge_as / dt[k], (s_k - pack.soc_min) * charge_as / dt[k])
-        current[:, k], u_all[:, k], r_all[:, k] = i_k, u, r
-        power[:, k] = np.where(i_k == 0.0, 0.0, (u - i_k * r) * i_k)
-        soc[:, k + 1] = np.clip(s_k - i_k * dt[k] / charge_as, pack.soc_min, pack.soc_max)
-    return current, u_all, r_all, soc, over, power
+    current, u_all = np.empty((n_d, n_s)), np.empty((n_d, n_s))
+    r_all, power = np.empty((n_d, n_s)), np.empty((n_d, n_s))
+    over = np.zeros((n_d, n_s), dtype=np.bool_)
+    limited = np.zeros((n_d, n_s), dtype=np.bool_)
+    last = soc_table.shape[0] - 1
+    ocv_slope = np.diff(ocv_table) / np.diff(soc_table)
+    r_dis_slope, r_chg_slope = np.diff(r_dis_table) / np.diff(soc_table), np.diff(r_chg_table) / np.diff(soc_table)
+    for d in range(n_d):
+        s, j = soc_init, 0
+        soc[d, 0] = s
+        for k in range(n_s):
+            a = asked[d, k]
+            p = min(max(a, -p_chg_max), p_dis_max)
+            # np.interp of the three tables, bit for bit (its end values outside the table, its slope formula);
+            # the segment holding s is shared and walked to from the last step's (s moves little per step)
+            r_table, r_slope = (r_chg_table, r_chg_slope) if p < 0.0 else (r_dis_table, r_dis_slope)
+            if s <= soc_table[0]:
+                u, r = ocv_table[0], r_table[0]
+            elif s >= soc_table[last]:
+                u, r = ocv_table[last], r_table[last]
+            else:
+                while s < soc_table[j]:
+                    j -= 1
+                while s >= soc_table[j + 1]:
+                    j += 1
+                u = ocv_slope[j] * (s - soc_table[j]) + ocv_table[j]
+                r = r_slope[j] * (s - soc_table[j]) + r_table[j]
+            disc = u * u - 4.0 * r * p
+            bound = disc < 0.0
+            i = u / (2.0 * r) if bound else 2.0 * p / (u + np.sqrt(disc))
+            over[d, k] = bound
+            i_lo, i_hi = -(soc_max - s) * charge_as / dt[k], (s - soc_min) * charge_as / dt[k]
+            if i < i_lo or i > i_hi:
+                i = min(max(i, i_lo), i_hi)
+                bound = True
+            delivered = (u - i * r) * i if bound else p
+            if abs(delivered - a) > 1e-9 * max(1.0, abs(a)):
+                limited[d, k] = True
+                power[d, k] = delivered
+            else:
+                power[d, k] = a
+            current[d, k], u_all[d, k], r_all[d, k] = i, u, r
+            s = min(max(s - i * dt[k] / charge_as, soc_min), soc_max)
+            soc[d, k + 1] = s
+    return current, u_all, r_all, soc, over, power, limited

@@ -226,8 +226,7 @@ class DesignObjective:
     - ``"terminal"`` (default): the DC-bus energy ``∫ (P_el,MG1 + P_el,MG2) dt`` summed over the cycles
       (= the battery terminal energy; the battery model is skipped). This is eq. (17) as written, the
       motors' electrical energy, which contains the motor and transmission efficiencies and nothing else,
-      and it halves the cost of an evaluation (the SOC fixed point is about as expensive as the rest of the
-      simulation on long cycles).
+      and it skips the battery's SOC recursion (about a fifth of an evaluation).
     - ``"soc"``: the paper's reporting figure ΔSOC × nominal pack energy (battery included). It adds the
       pack's I²R loss and the OCV/U_nom factor, both increasing functions of the terminal energy on a given
       cycle, so the ranking of designs is the same to within the battery's small nonlinearity

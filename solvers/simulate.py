@@ -4,8 +4,8 @@ From the cycle's interval kinematics (DESIGN §2) the wheels ask for a torque an
 powertrain turns them into motor operating points, the strategy picks a mode (and in speed
 coupling the split of eq. (26)), the motor loss models give electrical power, and the battery
 model integrates SOC (eqs. (24)–(25)). Arrays carry a leading design axis: one call evaluates a whole
-PSO swarm, with no Python loop over designs or time steps (the battery's SOC is a vectorised
-fixed point, see :func:`formulations.battery.simulate_pack`).
+PSO swarm, with no Python loop over designs or time steps (the battery's SOC recursion is one compiled
+loop, see :func:`formulations.battery.simulate_pack`).
 
 Energy books (per step, exactly): battery terminal energy = positive wheel energy delivered +
 braking energy at the wheels (≤ 0) + friction braking + transmission loss + motor loss + auxiliary

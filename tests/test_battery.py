@@ -2,7 +2,7 @@
 
 * Rint current: the root ``I = (U − sqrt(U² − 4RP))/(2R)`` of ``P = (U − I·R)·I`` written out.
 * SOC: eqs. (24)–(25) stepped one interval at a time in plain Python (OCV and R at the SOC of the
-  interval's start), which the code solves as a vectorised fixed point.
+  interval's start), which the code runs as one compiled loop (numba).
 * Pack scaling ``R_pack = n_s·R_cell·(C_cell/C_pack)`` and the values printed in
   data/components/README.md (cell OCV at 0/50/100 % SOC, pack resistance at 50 % SOC).
 """
@@ -163,7 +163,7 @@ def _soc_by_explicit_loop(power, dt, soc_init, c_pack=145.0):
 
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 150), soc_init=st.floats(0.5, 1.0))
-def test_soc_fixed_point_equals_the_explicit_sequential_loop(seed, n, soc_init):
+def test_soc_recursion_equals_the_explicit_sequential_loop(seed, n, soc_init):
     rng = np.random.default_rng(seed)
     n_designs = 3
     power = rng.uniform(-60e3, 80e3, (n_designs, n))
@@ -175,9 +175,30 @@ def test_soc_fixed_point_equals_the_explicit_sequential_loop(seed, n, soc_init):
         if soc.max() > 1.0:  # the unbounded loop overcharges: the pack's SOC window applies (test_battery_limits)
             assert trace.soc[d].max() <= 1.0
             continue
-        # the fixed point converges to the sequential result (tol 1e-13 in SOC)
+        # the compiled recursion is the sequential result (rounding only: its SOC steps are summed in one order)
         np.testing.assert_allclose(trace.soc[d], soc, rtol=0, atol=1e-11)
         np.testing.assert_allclose(trace.current_a[d], current, rtol=1e-9, atol=1e-9)
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_recursion_looks_up_ocv_and_resistance_exactly_as_np_interp(seed):
+    # a cell table on part of [0, 1] with uneven points: the SOC walks across segments both ways and beyond
+    # both ends of the table (np.interp's end values), and the compiled look-up equals the pack's, bit for bit
+    rng = np.random.default_rng(seed)
+    soc_points = np.sort(np.concatenate([[0.1, 0.9], rng.uniform(0.1, 0.9, 6)]))
+    n = soc_points.size
+    cell = CellData("test", soc_points, np.linspace(3.3, 4.1, n) + rng.uniform(0, 0.02, n),
+                    rng.uniform(1e-3, 2e-3, n), rng.uniform(1e-3, 2e-3, n), 94.0, "random table")
+    pack = BatteryPack(cell, 98, 20.0, 360.0, soc_min=0.0, soc_max=1.0, max_discharge_power_w=1e9,
+                       max_charge_power_w=1e9)  # a small pack: the SOC sweeps the whole table
+    power = np.concatenate([np.full(250, 20e3), np.full(900, -20e3), np.full(300, 20e3)])
+    power = (power * rng.uniform(0.8, 1.2, power.size))[None, :]
+    trace = simulate_pack(pack, power, np.full(power.shape[1], 2.0), 0.5)
+    soc = trace.soc[:, :-1]
+    assert soc.min() < 0.1 and soc.max() > 0.9  # both ends of the table left
+    assert np.array_equal(trace.ocv_v, pack.ocv_v(soc))
+    assert np.array_equal(trace.resistance_ohm, pack.resistance_ohm(soc, power < 0.0))
 
 
 def test_soc_drops_by_charge_over_capacity():
