@@ -421,8 +421,10 @@ def fit_candidate(ctx: StudyContext, model: str, regen: bool, targets: dict[str,
     x0 = np.array([axes[0][best_aux], *mesh[best_loss]])
     lower, upper = np.array(candidate.lower), np.array(candidate.upper)
     x0 = np.clip(x0, lower + 1e-9 * candidate.width, upper - 1e-9 * candidate.width)
-    sol = least_squares(problem.residuals, x0, bounds=(lower, upper), method="trf", x_scale=candidate.width,
-                        diff_step=1e-6, xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200)
+    # the Jacobian by central differences with steps on the parameters' scale (1e-3 of the bound widths): scipy's
+    # relative steps (x·diff_step) fall below the energies' rounding where a parameter sits near 0 (aux)
+    sol = least_squares(problem.residuals, x0, jac=lambda th: _jacobian(problem, th), bounds=(lower, upper),
+                        method="trf", x_scale=candidate.width, xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200)
     theta = np.clip(sol.x, lower, upper)
     res = problem.residuals(theta)
     fit_rms = float(_rms_pct(res))
