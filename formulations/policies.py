@@ -22,7 +22,7 @@ PSO objective :class:`solvers.policies.PolicyObjective`):
     A policy without thresholds (:class:`InstantPolicy`, :func:`instant_path`): at each interval, the state
     (MG1 mode, MG2 mode, or speed coupling at the eq. (26) optimum of that interval) that minimises the
     interval's DC-bus energy plus the cost of getting there from the state the powertrain is in — the DP's own
-    transition cost (rotor kinetic energy through the motors, shift energy; :func:`solvers.dp.transition_cost_j`)
+    transition cost (rotor kinetic energy through the motors, shift energy; :func:`solvers.dp_costs.transition_cost_j`)
     *with the rotors' kinetic energy counted as energy stored, not spent* (:func:`instant_path`): from
     the cost ``max(ΔE/η, ΔE·η)`` of a kinetic-energy change ΔE the decision subtracts ``κ·ΔE`` (κ = 1), so it
     sees the conversion loss ``(1/η − 1)·ΔE`` spinning up and ``(1 − η)·|ΔE|`` spinning down, plus the shift
@@ -281,11 +281,12 @@ def instant_path(stage_cost_j, stored_mg1_j, stored_mg2_j, shift, motor_efficien
 
     Notes
     -----
-    The decision cost of going from state i at interval t − 1 to state j at t is :func:`solvers.dp.transition_cost_j`
-    minus κ times the change of stored energy: per rotor ``ΔE·(1/η − κ)`` for ΔE > 0 and ``ΔE·(η − κ)`` for
-    ΔE ≤ 0, plus ``shift_cost_j`` per mode change; from rest at the first interval. Interval 0:
-    ``argmin_j c_0[j] + start[j]``; interval t: ``argmin_j c_t[j] + cost(m_{t−1} → j)`` (ties: the lower index).
-    Causal: interval t uses only its own costs and the state at t − 1.
+    The decision cost of going from state i at interval t − 1 to state j at t is
+    :func:`solvers.dp_costs.transition_cost_j` minus κ times the change of stored energy: per rotor
+    ``ΔE·(1/η − κ)`` for ΔE > 0 and ``ΔE·(η − κ)`` for ΔE ≤ 0, plus ``shift_cost_j`` per mode change; from
+    rest at the first interval. Interval 0: ``argmin_j c_0[j] + start[j]``; interval t:
+    ``argmin_j c_t[j] + cost(m_{t−1} → j)`` (ties: the lower index). Causal: interval t uses only its own costs
+    and the state at t − 1.
     """
     stage = np.asarray(stage_cost_j, dtype=float)
     eta, kappa = float(motor_efficiency), float(stored_energy_value)

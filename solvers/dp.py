@@ -6,10 +6,10 @@ speed-coupling values of ω_MG1 (:func:`dp_states`), one of them the rule-based 
 DP ≤ rule holds exactly. The stage cost is the DC-bus energy exactly as :func:`solvers.simulate.simulate_dual`
 computes it, plus penalties for trace misses that are reported separately; it does not depend on SOC, so the
 recursion on the grid is exact (no interpolation of the cost-to-go). Consecutive intervals are coupled by the
-rotors' kinetic energy and the mode shifts (:func:`transition_cost_j`). :func:`solve_dp` runs the recursion;
-:func:`resimulate` and :func:`evaluate_dp` re-simulate the optimal policy with the battery and check that it
-reproduces the DP's energy. Vectorised over the states and over a leading design axis; the only Python loop
-is over time.
+rotors' kinetic energy and the mode shifts (:func:`~solvers.dp_costs.transition_cost_j`). :func:`solve_dp` runs
+the recursion; :func:`resimulate` and :func:`evaluate_dp` re-simulate the optimal policy with the battery and
+check that it reproduces the DP's energy. The states' costs are vectorised over the states and a leading design
+axis; the recursion over time is one compiled loop (:func:`solvers.dp_costs.optimal_paths`, numba).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from formulations.planetary import MODE_DUAL, DualMotorPowertrain
 from formulations.strategy import RuleBasedStrategy
 from formulations.units import J_PER_KWH
 from formulations.vehicle import Vehicle
-from solvers.dp_costs import MODE_REST, TransitionCosts, trajectory_transitions, transition_cost_j
+from solvers.dp_costs import TransitionCosts, cost_parameters, optimal_paths, trajectory_transitions
 from solvers.dp_states import (
     DEFAULT_N_SPEEDS,
     DEFAULT_OVERSPEED_PENALTY_J,
@@ -42,30 +42,10 @@ _RECURSION_CHECK_REL = 1e-9
 
 
 def _recursion(states: DpStates, costs: TransitionCosts):
-    """Backward recursion (loop over time only) and forward pass; returns (state path (n_d, T), J (n_d,))."""
-    cost = states.stage_cost_j
-    n_d, n_t, n_s = cost.shape
-    w1, w2 = states.omega_mg1, states.omega_mg2
-    mode_a, mode_b = states.mode[None, :, None], states.mode[None, None, :]
-    rest = np.full((1, n_s), MODE_REST)
-    end_e, end_p = transition_cost_j(costs, states.mode[None, :], w1[:, -1], w2[:, -1], rest, 0.0, 0.0)
-    value = cost[:, -1] + end_e + end_p  # (n_d, S): cost-to-go from the last interval
-    policy = np.empty((max(n_t - 1, 0), n_d, n_s), dtype=np.int32)
-    for t in range(n_t - 2, -1, -1):
-        e, p = transition_cost_j(costs, mode_a, w1[:, t, :, None], w2[:, t, :, None], mode_b, w1[:, t + 1, None, :],
-                                 w2[:, t + 1, None, :])
-        q = e + p + value[:, None, :]
-        j = np.argmin(q, axis=2)
-        policy[t] = j
-        value = cost[:, t] + np.take_along_axis(q, j[..., None], axis=2)[..., 0]
-    start_e, start_p = transition_cost_j(costs, rest, 0.0, 0.0, states.mode[None, :], w1[:, 0], w2[:, 0])
-    total = value + start_e + start_p
-    path = np.empty((n_d, n_t), dtype=np.int64)
-    path[:, 0] = np.argmin(total, axis=1)
-    rows = np.arange(n_d)
-    for t in range(n_t - 1):
-        path[:, t + 1] = policy[t, rows, path[:, t]]
-    return path, total[rows, path[:, 0]]
+    """Backward recursion and forward pass (compiled, :func:`optimal_paths`); returns (path (n_d, T), J (n_d,))."""
+    c = np.ascontiguousarray  # C-contiguous float64 / int64: the one compiled (and cached) signature
+    return optimal_paths(c(states.stage_cost_j, np.float64), c(states.mode, np.int64), c(states.omega_mg1, np.float64),
+                         c(states.omega_mg2, np.float64), cost_parameters(costs))
 
 
 @dataclass

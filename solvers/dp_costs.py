@@ -1,10 +1,25 @@
 """Transition costs of the dynamic programme: rotor kinetic energy through the motors, shift energy
-and an optional drivability penalty between consecutive intervals (DESIGN §3 "DP benchmark")."""
+and an optional drivability penalty between consecutive intervals (DESIGN §3 "DP benchmark"), and the DP's
+recursion over time, which is where they are summed.
+
+The formula is written once, as a compiled scalar function of one pair of states (:func:`transition_terms_j`,
+numba): the recursion kernel (:func:`optimal_paths`) calls it per pair of states, :func:`transition_cost_j`
+broadcasts it over numpy arrays (numba ufuncs) for every other caller (the rule's and the policies' accounting,
+the re-simulation check).
+
+Why a hand-written compiled loop for the recursion: ``V_t(i) = c_t(i) + min_j [cost(i → j) + V_{t+1}(j)]``
+needs ``V_{t+1}`` before ``V_t``, so numpy cannot vectorise it over time; in numpy it is a Python loop over the
+~1000+ intervals of a cycle, each building the (designs, S, S) matrix of transition costs in temporaries. The
+kernel lives in this module, beside the formula it inlines, because numba's on-disk cache of a function is
+keyed on its own source file only: a kernel cached from another module would keep running a stale copy of the
+formula after an edit here.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from formulations.errors import InputError
@@ -86,7 +101,8 @@ class TransitionCosts:
 def transition_cost_j(costs: TransitionCosts, mode_a, w1_a, w2_a, mode_b, w1_b, w2_b):
     """Cost of going from operating state a to state b at the next interval.
 
-    The one function used by the recursion, by the rule's accounting and by the re-simulation check.
+    The formula of :func:`transition_terms_j` broadcast over arrays (compiled ufuncs): the rule's and the
+    policies' accounting and the re-simulation check use it; the DP's recursion calls the scalar formula itself.
 
     Parameters
     ----------
@@ -100,9 +116,10 @@ def transition_cost_j(costs: TransitionCosts, mode_a, w1_a, w2_a, mode_b, w1_b, 
     Returns
     -------
     energy_j : ndarray
-        Energy, J: Σ over the two rotors of ``max(ΔE/η, ΔE·η)`` plus ``shift_energy_j`` per mode change.
+        Energy, J: Σ over the two rotors of ``max(ΔE/η, ΔE·η)`` plus ``shift_energy_j`` per mode change, of the
+        six arrays' broadcast shape.
     penalty_j : ndarray
-        ``drivability_penalty_j`` per mode change, J.
+        ``drivability_penalty_j`` per mode change, J, of the same shape.
 
     Notes
     -----
@@ -112,15 +129,90 @@ def transition_cost_j(costs: TransitionCosts, mode_a, w1_a, w2_a, mode_b, w1_b, 
     what remains (the 1/η − η losses and the shifts) is what couples the steps; without it the DP would be
     the per-step optimum (tests/test_dp.py checks that limit exactly). The term counts the rotors' full
     energy change, part of which the rotating-mass factor δ of the road load also represents; both the DP
-    and the rule are charged by this function, so their comparison is consistent.
+    and the rule are charged by this formula, so their comparison is consistent.
     """
-    eta = costs.motor_efficiency
-    energy = 0.0
-    for inertia, w_a, w_b in ((costs.inertia_mg1_kg_m2, w1_a, w1_b), (costs.inertia_mg2_kg_m2, w2_a, w2_b)):
-        ke_a, ke_b = 0.5 * inertia * np.square(w_a), 0.5 * inertia * np.square(w_b)  # before broadcasting
-        energy = energy + np.maximum(ke_b / eta - ke_a / eta, ke_b * eta - ke_a * eta)  # max(ΔE/η, ΔE·η)
-    shift = is_shift(mode_a, mode_b)
-    return energy + costs.shift_energy_j * shift, costs.drivability_penalty_j * shift
+    args = (*cost_parameters(costs), mode_a, w1_a, w2_a, mode_b, w1_b, w2_b)
+    return _energy_ufunc(*args), _penalty_ufunc(*args)
+
+
+def cost_parameters(costs: TransitionCosts) -> tuple[float, float, float, float, float]:
+    """The transition costs as the plain numbers the compiled transition cost takes (:func:`transition_terms_j`).
+
+    Parameters
+    ----------
+    costs : TransitionCosts
+        The transition costs.
+
+    Returns
+    -------
+    tuple of float
+        ``(inertia_mg1_kg_m2, inertia_mg2_kg_m2, motor_efficiency, shift_energy_j, drivability_penalty_j)``:
+        kg·m², kg·m², 1, J, J.
+    """
+    return (float(costs.inertia_mg1_kg_m2), float(costs.inertia_mg2_kg_m2), float(costs.motor_efficiency),
+            float(costs.shift_energy_j), float(costs.drivability_penalty_j))
+
+
+@numba.njit(cache=True)
+def _is_shift(mode_a, mode_b):
+    return (mode_a != mode_b) & (mode_a != MODE_REST) & (mode_b != MODE_REST)
+
+
+@numba.njit(cache=True)
+def _rotor_j(inertia, eta, w_a, w_b):
+    ke_a, ke_b = 0.5 * inertia * (w_a * w_a), 0.5 * inertia * (w_b * w_b)
+    return np.maximum(ke_b / eta - ke_a / eta, ke_b * eta - ke_a * eta)  # max(ΔE/η, ΔE·η)
+
+
+@numba.njit(cache=True)
+def transition_terms_j(inertia_mg1, inertia_mg2, eta, shift_energy_j, drivability_penalty_j, mode_a, w1_a, w2_a,
+                       mode_b, w1_b, w2_b):
+    """The transition cost of one pair of states: the formula of :func:`transition_cost_j`, written once.
+
+    Compiled (numba), scalar: the DP's recursion kernel (:func:`optimal_paths`) calls it per pair of states,
+    :func:`transition_cost_j` through ufuncs that broadcast it over arrays.
+
+    Parameters
+    ----------
+    inertia_mg1, inertia_mg2 : float
+        Rotor inertias, kg·m².
+    eta : float
+        Nominal motor efficiency, in (0, 1].
+    shift_energy_j, drivability_penalty_j : float
+        Shift energy and drivability penalty per mode change, J.
+    mode_a, mode_b : int
+        Modes of the two states (``MODE_REST`` is never a shift).
+    w1_a, w2_a, w1_b, w2_b : float
+        MG1 and MG2 speeds in the two states, rad/s.
+
+    Returns
+    -------
+    energy_j : float
+        Energy, J: ``0 + rotor MG1 + rotor MG2``, then ``+ shift_energy_j`` if a shift (that order).
+    penalty_j : float
+        ``drivability_penalty_j`` if a shift, else 0, J.
+    """
+    shift = 1.0 if _is_shift(mode_a, mode_b) else 0.0
+    energy = 0.0 + _rotor_j(inertia_mg1, eta, w1_a, w1_b) + _rotor_j(inertia_mg2, eta, w2_a, w2_b)
+    return energy + shift_energy_j * shift, drivability_penalty_j * shift
+
+
+_TERMS = ["float64(float64, float64, float64, float64, float64, int64, float64, float64, int64, float64, float64)"]
+
+
+@numba.vectorize(_TERMS, cache=True)
+def _energy_ufunc(i1, i2, eta, shift_j, penalty_j, mode_a, w1_a, w2_a, mode_b, w1_b, w2_b):
+    return transition_terms_j(i1, i2, eta, shift_j, penalty_j, mode_a, w1_a, w2_a, mode_b, w1_b, w2_b)[0]
+
+
+@numba.vectorize(_TERMS, cache=True)
+def _penalty_ufunc(i1, i2, eta, shift_j, penalty_j, mode_a, w1_a, w2_a, mode_b, w1_b, w2_b):
+    return transition_terms_j(i1, i2, eta, shift_j, penalty_j, mode_a, w1_a, w2_a, mode_b, w1_b, w2_b)[1]
+
+
+@numba.vectorize(["boolean(int64, int64)"], cache=True)
+def _shift_ufunc(mode_a, mode_b):
+    return _is_shift(mode_a, mode_b)
 
 
 
@@ -137,8 +229,7 @@ def is_shift(mode_a, mode_b):
     ndarray of bool
         True where the modes differ and neither is ``MODE_REST``, of the broadcast shape.
     """
-    mode_a, mode_b = np.asarray(mode_a), np.asarray(mode_b)
-    return (mode_a != mode_b) & (mode_a != MODE_REST) & (mode_b != MODE_REST)
+    return _shift_ufunc(mode_a, mode_b)
 
 
 
@@ -173,3 +264,74 @@ def trajectory_transitions(costs: TransitionCosts, mode, omega_mg1, omega_mg2):
     energy, penalty = transition_cost_j(costs, m[:, :-1], w1[:, :-1], w2[:, :-1], m[:, 1:], w1[:, 1:], w2[:, 1:])
     shifts = is_shift(m[:, :-1], m[:, 1:]).sum(axis=1)
     return energy.sum(axis=1), penalty.sum(axis=1), shifts
+
+
+@numba.njit(cache=True)
+def _first_argmin(q):
+    """Index of the first minimum, NaN counting as the minimum (``numpy.argmin``'s rule)."""
+    best, k = q[0], 0
+    if best != best:
+        return 0
+    for j in range(1, q.size):
+        if q[j] < best:
+            best, k = q[j], j
+        elif q[j] != q[j]:
+            return j
+    return k
+
+
+@numba.njit(cache=True)
+def optimal_paths(stage_cost_j, mode, omega_mg1, omega_mg2, params):
+    """Optimal state path of each design by backward recursion over time and a forward pass.
+
+    Parameters
+    ----------
+    stage_cost_j : ndarray
+        Cost of each state of each interval (energy plus penalties, +inf where a state does not exist), J,
+        shape (n_d, T, S).
+    mode : ndarray of int64
+        Mode of each state, shape (S,).
+    omega_mg1, omega_mg2 : ndarray
+        Motor speeds of each state, rad/s, shape (n_d, T, S).
+    params : tuple of float
+        :func:`cost_parameters` of the transition costs (kg·m², kg·m², 1, J, J).
+
+    Returns
+    -------
+    path : ndarray of int64
+        Index of the optimal state at every interval, shape (n_d, T).
+    total_j : ndarray
+        The minimum over paths of Σ stage cost + Σ transition cost (energy + penalty) from rest to rest, J,
+        shape (n_d,).
+    """
+    i1, i2, eta, shift_j, penalty_j = params
+    n_d, n_t, n_s = stage_cost_j.shape
+    path = np.empty((n_d, n_t), dtype=np.int64)
+    total_j = np.empty(n_d)
+    policy = np.empty((max(n_t - 1, 0), n_s), dtype=np.int32)  # one design at a time
+    value, new, q = np.empty(n_s), np.empty(n_s), np.empty(n_s)
+    for d in range(n_d):
+        w1, w2, cost = omega_mg1[d], omega_mg2[d], stage_cost_j[d]
+        for i in range(n_s):  # cost-to-go from the last interval, to rest
+            e, p = transition_terms_j(i1, i2, eta, shift_j, penalty_j, mode[i], w1[-1, i], w2[-1, i],
+                                      MODE_REST, 0.0, 0.0)
+            value[i] = cost[-1, i] + e + p
+        for t in range(n_t - 2, -1, -1):
+            for i in range(n_s):
+                for j in range(n_s):
+                    e, p = transition_terms_j(i1, i2, eta, shift_j, penalty_j, mode[i], w1[t, i], w2[t, i],
+                                              mode[j], w1[t + 1, j], w2[t + 1, j])
+                    q[j] = e + p + value[j]
+                k = _first_argmin(q)
+                policy[t, i] = k
+                new[i] = cost[t, i] + q[k]
+            value, new = new, value
+        for i in range(n_s):  # from rest into the first interval
+            e, p = transition_terms_j(i1, i2, eta, shift_j, penalty_j, MODE_REST, 0.0, 0.0, mode[i], w1[0, i],
+                                      w2[0, i])
+            q[i] = value[i] + e + p
+        k = _first_argmin(q)
+        path[d, 0], total_j[d] = k, q[k]
+        for t in range(n_t - 1):
+            path[d, t + 1] = policy[t, path[d, t]]
+    return path, total_j

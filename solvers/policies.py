@@ -14,7 +14,7 @@ motor models (the same optimum as the rule's 61-point split to that tolerance, a
 configured ``split_points`` grid for map models).
 
 Accounting, like for like with the DP (:func:`path_costs`, :class:`PolicyRun`): DC-bus energy = Σ stage energy
-+ Σ :func:`solvers.dp.transition_cost_j` of the trajectory from rest to rest (rotor kinetic energy through the
++ Σ :func:`solvers.dp_costs.transition_cost_j` of the trajectory from rest to rest (rotor kinetic energy through the
 motors, shift energy). A policy's trajectory is re-simulated by ``simulate_dual`` (a
 :class:`~solvers.simulate.ForcedPolicy` for ``instant``; the rule itself for ``rule`` and ``rule-tuned``) and the
 re-simulation must reproduce the table's energy (1e-9 relative). DP ≤ policy exactly: the policies' split points

@@ -1,6 +1,7 @@
 """solvers.dp: exact DP over (mode, ω_MG1) against the per-step oracle, the rule-based strategy and the
 simulator; the transition-cost accounting; ``studies.evaluate --strategy dp``."""
 
+import itertools
 import json
 import subprocess
 import sys
@@ -18,7 +19,14 @@ from iotools.components import make_motor
 from iotools.cycles import load_cycle
 from solvers.dp import evaluate_dp, resimulate, solve_dp
 from solvers.dp_bounds import per_step_bound_j
-from solvers.dp_costs import MODE_REST, TransitionCosts, trajectory_transitions, transition_cost_j
+from solvers.dp_costs import (
+    MODE_REST,
+    TransitionCosts,
+    cost_parameters,
+    optimal_paths,
+    trajectory_transitions,
+    transition_cost_j,
+)
 from solvers.dp_states import dp_states
 from solvers.simulate import simulate_dual
 
@@ -129,6 +137,31 @@ def test_transition_cost_accounting():
     e, p, shifts = trajectory_transitions(c, mode, w1, w2)
     assert np.all(e > 50.0 * shifts) and np.all(p == 7.0 * shifts)  # the 1/η − η loss is > 0
     assert shifts.tolist() == (np.diff(mode, axis=1) != 0).sum(axis=1).tolist()
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_compiled_recursion_is_the_brute_force_optimum(seed):
+    # 2 designs × 4 intervals × 3 states, random stage costs (one missing state) and speeds: the kernel's optimum
+    # and path are those of enumerating all 3**4 paths, each charged by trajectory_transitions (rest to rest).
+    rng = np.random.default_rng(seed)
+    n_d, n_t, n_s = 2, 4, 3
+    mode = np.array([MODE_MG1, MODE_MG2, MODE_DUAL])
+    stage = rng.uniform(-50.0, 400.0, (n_d, n_t, n_s))
+    stage[:, rng.integers(n_t), rng.integers(n_s)] = np.inf  # a state that does not exist
+    w1, w2 = rng.uniform(-800, 800, (n_d, n_t, n_s)), rng.uniform(-900, 900, (n_d, n_t, n_s))
+    costs = TransitionCosts(0.03, 0.05, 0.85, 40.0, 25.0)
+    path, total = optimal_paths(stage, mode, w1, w2, cost_parameters(costs))
+    steps = np.arange(n_t)
+    for d in range(n_d):
+        best, best_path = np.inf, None
+        for seq in itertools.product(range(n_s), repeat=n_t):
+            s = np.array(seq)
+            e, p, _ = trajectory_transitions(costs, mode[s], w1[d, steps, s], w2[d, steps, s])
+            value = stage[d, steps, s].sum() + e[0] + p[0]
+            if value < best:
+                best, best_path = value, s
+        assert path[d].tolist() == best_path.tolist()
+        assert total[d] == pytest.approx(best, rel=1e-12)
 
 
 def test_state_modes_and_bad_input():
