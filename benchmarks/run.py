@@ -291,12 +291,32 @@ def bench_gpx(quick: bool) -> dict[str, float | None]:
     return {"gpx_read_mb_s": size / 1e6 / seconds, "gpx_read_points": float(points)}
 
 
+def bench_reproduce() -> dict[str, float | None]:
+    """Wall time of the whole main job, ``python -m studies.reproduce_tables`` with every study at full settings
+    (PDF included when a TeX engine is present), in a subprocess writing into a temporary folder, s (one run:
+    ``--reproduce``; about a minute)."""
+    import subprocess
+    import tempfile
+
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        run = subprocess.run([sys.executable, "-m", "studies.reproduce_tables", "--out", str(Path(tmp) / "build"),
+                              "--no-progress"], cwd=root, capture_output=True, text=True)
+        wall = time.perf_counter() - start
+    if run.returncode:
+        raise RuntimeError(f"reproduce_tables exited {run.returncode}: {run.stderr.strip().splitlines()[-1:]}")
+    return {"reproduce_tables_s": wall}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions and smaller runs")
     parser.add_argument("--json", action="store_true", help="print one JSON line (the default output)")
     parser.add_argument("--fastsim", action="store_true",
                         help="also time FASTSim 3.1's BEV on UDDS and print the ratio (pip install -e '.[bench]')")
+    parser.add_argument("--reproduce", action="store_true",
+                        help="also time the whole `python -m studies.reproduce_tables` run (about a minute)")
     args = parser.parse_args(argv)
     repeat = 3 if args.quick else 10
     out: dict[str, float | None] = {
@@ -309,6 +329,8 @@ def main(argv: list[str] | None = None) -> int:
         out.update(bench_fastsim(out["design_cycle_ms"], repeat))
     for part in (bench_split, bench_pso, bench_dp, bench_grid, bench_atlas, bench_policies, bench_gpx):
         out.update(part(args.quick))
+    if args.reproduce:
+        out.update(bench_reproduce())
     print(json.dumps({k: (round(v, 6) if isinstance(v, float) else v) for k, v in out.items()}))
     return 0
 
