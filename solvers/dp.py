@@ -331,7 +331,8 @@ def evaluate_dp(
     -------
     dict
         The ``studies.evaluate --json`` keys of the re-simulation (:meth:`SimulationResult.summary`) plus
-        ``dp_energy_kwh`` and ``rule_energy_kwh`` (DC-bus energy incl. transitions, kWh), ``control_gap_pct``
+        ``dp_energy_kwh`` and ``rule_energy_kwh`` (the motors' DC-bus energy incl. transitions, kWh; the vehicle's
+        auxiliary load, the same for every control, is left out: it is in ``auxiliary_kwh``), ``control_gap_pct``
         (%), ``shifts``, ``rule_shifts``, ``dp_transition_kwh``, ``rule_transition_kwh``, ``dp_penalty_kwh``,
         ``rule_soc_energy_kwh``, ``resim_rel_error``, ``n_speeds`` and ``transition_costs``.
 

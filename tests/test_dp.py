@@ -190,6 +190,22 @@ def test_evaluate_dp_summary():
     assert out["rule_energy_kwh"] * J_PER_KWH > 0
 
 
+def test_auxiliary_load_is_outside_the_dp_and_closes_the_books():
+    # A constant auxiliary draw is the same for every control, so the DP leaves it out of its energies (DESIGN §3):
+    # with 1.5 kW the optimal path and the DP/rule energies equal the 0 kW ones exactly, and the re-simulation's
+    # terminal energy is the DP's motor energy + the auxiliary energy (P_aux × cycle duration) to rounding.
+    udds = load_cycle("UDDS")
+    pt = _powertrain(DESIGNS[:1])
+    vehicles = (paper_vehicle(auxiliary_power_w=0.0), paper_vehicle(auxiliary_power_w=1500.0))
+    plain, loaded = (evaluate_dp(udds, v, pt, STRATEGY, n_speeds=N_SPEEDS) for v in vehicles)
+    for key in ("dp_energy_kwh", "rule_energy_kwh", "control_gap_pct", "shifts", "dp_transition_kwh"):
+        assert loaded[key] == plain[key], key
+    aux_kwh = 1500.0 * udds.duration_s / J_PER_KWH
+    assert loaded["auxiliary_kwh"] == pytest.approx(aux_kwh, rel=1e-12)
+    assert loaded["terminal_energy_kwh"] == pytest.approx(
+        loaded["dp_energy_kwh"] - loaded["dp_transition_kwh"] + aux_kwh, rel=1e-12)
+
+
 EVALUATE_KEYS = {"cycle", "distance_km", "duration_s", "wheel_positive_kwh", "wheel_negative_kwh", "energy_kwh",
                  "terminal_energy_kwh", "final_soc", "motor_loss_kwh", "transmission_loss_kwh", "battery_loss_kwh",
                  "friction_brake_kwh", "mode_share_pct", "trace_miss"}
