@@ -24,7 +24,7 @@ from formulations.motor_losses import (
     scaled_coefficients,
     speed_polynomial,
 )
-from formulations.motor_spec import MotorSpec, TorqueEnvelope, max_torque_nm
+from formulations.motor_spec import MotorSpec, TorqueEnvelope, max_torque_nm, speed_limit_rad_s
 
 # The paper's motors: Table 1 (single-motor baseline) and Table 6 (MG1, MG2).
 
@@ -136,6 +136,25 @@ class MotorModel:
         if self.envelope is None:
             return max_torque_nm(self.spec, omega_rad_s)
         return self.envelope.torque_nm(self.spec, omega_rad_s)
+
+    def speed_limit_rad_s(self, torque_nm):
+        """Largest abs(ω) up to which the envelope (:meth:`max_torque_nm`) carries a torque from standstill on.
+
+        Parameters
+        ----------
+        torque_nm : float or ndarray
+            Torque (either sign), N·m.
+
+        Returns
+        -------
+        speed_rad_s : ndarray
+            The limit, rad/s: the spec's ``min(ω_max, P_peak/abs(T))`` or the envelope file's.
+        feasible : ndarray of bool
+            Where abs(T) is within the envelope at standstill.
+        """
+        if self.envelope is None:
+            return speed_limit_rad_s(self.spec, torque_nm)
+        return self.envelope.speed_limit_rad_s(self.spec, torque_nm)
 
     def loss_w(self, omega_rad_s, torque_nm):
         """Loss ≥ 0; zero where the torque command is zero (motor off).

@@ -159,6 +159,28 @@ def max_torque_nm(spec: MotorSpec, omega_rad_s):
 
 
 
+def speed_limit_rad_s(spec: MotorSpec, torque_nm):
+    """Largest abs(ω) up to which a spec's envelope (:func:`max_torque_nm`) carries a torque from standstill on.
+
+    Parameters
+    ----------
+    spec : MotorSpec
+        The motor.
+    torque_nm : float or ndarray
+        Torque (either sign), N·m.
+
+    Returns
+    -------
+    speed_rad_s : ndarray
+        ``min(ω_max, P_peak/abs(T))``, rad/s.
+    feasible : ndarray of bool
+        ``abs(T) ≤ T_max`` (the torque is carried at standstill).
+    """
+    t = np.abs(np.asarray(torque_nm, dtype=float))
+    with np.errstate(divide="ignore"):
+        return np.minimum(spec.max_speed_rad_s, spec.peak_power_w / t), t <= spec.max_torque_nm
+
+
 def envelope_constraint_values(spec: MotorSpec, omega_rad_s, torque_nm):
     """The limits behind :func:`max_torque_nm` as smooth ``g ≤ 0`` values (dimensionless), for
     optimisation programs: speed ``(ω/ω_max)² − 1``, torque ``(T/T_max)² − 1`` and power
@@ -218,6 +240,37 @@ class TorqueEnvelope:
             env = np.minimum(np.interp(w, self.speed_rad_s, self.max_torque_nm), spec.peak_power_w / w)
         top = min(float(self.speed_rad_s[-1]), spec.max_speed_rad_s)
         return np.where(w <= top * (1 + 1e-12), env, 0.0)
+
+    def speed_limit_rad_s(self, spec: MotorSpec, torque_nm):
+        """Largest abs(ω) up to which this envelope carries a torque from standstill on (:meth:`torque_nm`).
+
+        The table is first made non-increasing in speed (its running minimum, which lies below its interpolation
+        everywhere), so the speeds below the limit all carry the torque: exact for the usual envelopes (flat, then
+        falling), conservative for a table that rises again.
+
+        Parameters
+        ----------
+        spec : MotorSpec
+            The motor (its peak power caps, its maximum speed ends the envelope).
+        torque_nm : float or ndarray
+            Torque (either sign), N·m.
+
+        Returns
+        -------
+        speed_rad_s : ndarray
+            The limit, rad/s (0 where infeasible).
+        feasible : ndarray of bool
+            Where the envelope carries abs(T) at standstill.
+        """
+        t = np.abs(np.asarray(torque_nm, dtype=float))
+        s, floor = self.speed_rad_s, np.minimum.accumulate(self.max_torque_nm)
+        n = np.searchsorted(-floor, -t, side="right")  # the table's first n speeds carry abs(T)
+        i = np.clip(n - 1, 0, floor.size - 2)
+        with np.errstate(divide="ignore", invalid="ignore"):  # the selected segments fall: floor[i] ≥ t > floor[i+1]
+            crossing = s[i] + (floor[i] - t) / (floor[i] - floor[i + 1]) * (s[i + 1] - s[i])
+            w = np.minimum(np.where(n >= floor.size, s[-1], crossing), spec.peak_power_w / t)
+        feasible = n >= 1
+        return np.where(feasible, np.minimum(w, min(float(s[-1]), spec.max_speed_rad_s)), 0.0), feasible
 
     def check(self, spec: MotorSpec, model_name: str) -> None:
         """Raise :class:`InputError` unless the envelope fits the spec the design constraints use

@@ -22,6 +22,7 @@ from formulations.battery import BatteryPack, PackTrace, simulate_pack
 from formulations.cycle import DriveCycle
 from formulations.demand import WheelDemand, wheel_demand
 from formulations.errors import InputError
+from formulations.mode_capacity import mode_capacities_nm, single_mode_capacities_nm
 from formulations.planetary import (
     MODE_DUAL,
     MODE_MG1,
@@ -31,8 +32,6 @@ from formulations.planetary import (
     carrier_torque_nm,
     mg1_mode,
     mg2_mode,
-    mode_capacities_nm,
-    single_mode_capacities_nm,
     wheel_torque_nm,
 )
 from formulations.strategy import RuleBasedStrategy

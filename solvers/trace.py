@@ -4,7 +4,7 @@ The backward model asks each interval for the wheel force of the trace; where no
 miss, :meth:`solvers.simulate.SimulationResult.trace_miss_mask`) the car falls behind. :func:`follow_trace` is the
 equivalent forward check: from the first strict miss on, the car's speed is integrated with the largest wheel force
 the powertrain can deliver at its actual speed (the best of the three modes' carrier-torque capacities,
-:func:`formulations.planetary.mode_capacities_nm`, through the final drive and η_t, at most the adhesion limit
+:func:`formulations.mode_capacity.mode_capacities_nm`, through the final drive and η_t, at most the adhesion limit
 ``F_Z·φ``), the driver asking each interval for the trace's next speed — more than the trace's own acceleration while
 catching up — and the car rejoins the trace when it can. :func:`judge_trace` then compares the actual speed with the
 band of a test procedure (:data:`formulations.cycle.TRACE_RULES`, :func:`formulations.cycle.tolerance_band`):
@@ -29,7 +29,8 @@ import numpy as np
 
 from formulations.cycle import TRACE_RULES, DriveCycle, tolerance_band
 from formulations.errors import InputError
-from formulations.planetary import DualMotorPowertrain, mode_capacities_nm, wheel_torque_nm
+from formulations.mode_capacity import mode_capacities_nm
+from formulations.planetary import DualMotorPowertrain, wheel_torque_nm
 from formulations.strategy import RuleBasedStrategy
 from formulations.transmission import adhesion_force_n
 from formulations.units import ms_to_kmh

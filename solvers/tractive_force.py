@@ -7,13 +7,12 @@ from __future__ import annotations
 import numpy as np
 
 from formulations.errors import InputError
+from formulations.mode_capacity import mode_capacities_nm, single_mode_capacities_nm
 from formulations.planetary import (
     MODE_NAMES,
     DualMotorPowertrain,
     SingleMotorPowertrain,
     coupling_torques,
-    mode_capacities_nm,
-    single_mode_capacities_nm,
     wheel_torque_nm,
 )
 from formulations.transmission import adhesion_force_n, coupled_max_speed_kmh, single_max_speed_kmh
@@ -109,7 +108,7 @@ def carrier_capacity_nm(
     -------
     ndarray
         Carrier (final-drive input) torque, N·m. Dual: shape (3, n_designs, n_speeds) in the order MG1, MG2,
-        speed coupling (eqs. (1)–(6), :func:`formulations.planetary.mode_capacities_nm`); 0 where a mode
+        speed coupling (eqs. (1)–(6), :func:`formulations.mode_capacity.mode_capacities_nm`); 0 where a mode
         exceeds a motor's maximum speed. Single: shape (1, 1, n_speeds), the motor's envelope.
 
     Raises
@@ -121,7 +120,7 @@ def carrier_capacity_nm(
     -----
     The speed-coupling capacity is the largest carrier torque of eq. (6) at the carrier speed with both
     motors within their envelopes and maximum speeds for some split of eq. (5), found on a grid over
-    ω_MG1 (:func:`formulations.planetary.coupling_torque_capacity_nm`): a feasible point, so a lower bound.
+    ω_MG1 (:func:`formulations.mode_capacity.coupling_torque_capacity_nm`): a feasible point, so a lower bound.
 
     With ``prune``, by eq. (6) the coupling capacity never exceeds
     ``min((1+k)·T_MG1,peak, i1·(1+k)/k·T_MG2,peak)``, so where a single mode already reaches that bound the

@@ -20,8 +20,9 @@ import pytest
 from formulations.errors import InputError
 from formulations.motor_maps import MapMotor
 from formulations.motor_spec import MotorSpec
+from formulations.planetary import MODE_DUAL, DualMotorPowertrain
 from formulations.programs.split import motors_supported
-from iotools.builders import BASELINE_SPEC, MG1_SPEC, MG2_SPEC
+from iotools.builders import BASELINE_SPEC, MG1_SPEC, MG2_SPEC, paper_vehicle
 from iotools.components import (
     DONORS,
     MODERN_DONORS,
@@ -30,7 +31,9 @@ from iotools.components import (
     make_motor,
     refit_donor_rows,
 )
+from iotools.cycles import load_cycle
 from iotools.motor_map import read_map_points, read_motor_map, read_torque_envelope
+from solvers.simulate import simulate_dual
 
 RPM = 2.0 * math.pi / 60.0
 ROOT = Path(__file__).resolve().parents[1]
@@ -258,6 +261,43 @@ def test_envelope_file_overrides_the_torque_limits_and_peak_power_still_caps(tmp
     assert float(motor.max_torque_nm(3000 * RPM)) == 60.0  # below P_peak/ω = 95.5 N·m: the file decides
     # the simulator's envelope is the motor's: delivered torque stays inside it
     assert make_motor(MG1_SPEC, "param-pm100").max_torque_nm(3000 * RPM) > 90
+
+
+def _enveloped_mg1(tmp_path):
+    """MG1 with a 0.9-efficiency map and an envelope file far below its spec's above 500 rpm (145 N·m to 500 rpm,
+    30 at 1500, 10 at 6200)."""
+    env = _envelope(tmp_path, [(0, 145.0), (500, 145.0), (1500, 30.0), (6200, 10.0)])
+    return make_motor(MG1_SPEC, map_file=_write(tmp_path / "eta09.csv", _grid_rows(0.9)), envelope_file=env)
+
+
+def test_envelope_speed_limit_is_where_the_envelope_stops_carrying_the_torque(tmp_path):
+    motor = _enveloped_mg1(tmp_path)
+    torque = np.linspace(0.0, 160.0, 321)
+    w, ok = motor.speed_limit_rad_s(torque)
+    np.testing.assert_array_equal(ok, torque <= 145.0)
+    assert np.all(motor.max_torque_nm(w[ok] * (1 - 1e-9)) >= torque[ok] * (1 - 1e-12))  # carried up to the limit
+    below_top = ok & (w < MG1_SPEC.max_speed_rad_s * (1 - 1e-9))
+    assert below_top.sum() > 100
+    assert np.all(motor.max_torque_nm(w[below_top] * (1 + 1e-6)) < torque[below_top])  # and not beyond it
+    # a table that rises again: the limit is where it first stops carrying the torque (conservative)
+    dip = make_motor(MG1_SPEC, map_file=_write(tmp_path / "eta09b.csv", _grid_rows(0.9)),
+                     envelope_file=_envelope(tmp_path, [(0, 120.0), (1000, 80.0), (2000, 100.0), (6200, 40.0)],
+                                             "dip.csv"))
+    w, ok = dip.speed_limit_rad_s(90.0)
+    assert bool(ok) and float(w) == pytest.approx(750 * RPM, rel=1e-12)  # 120 -> 80 N·m over 0-1000 rpm
+
+
+def test_speed_coupling_stays_inside_an_envelope_file(tmp_path):
+    # The split's ω_MG1 interval comes from each motor's own envelope: with MG1's envelope file (below its spec's)
+    # every simulated operating point of both motors is inside its envelope (with the spec's bounds, as before,
+    # MG1 left this envelope on 734 of the 1248 speed-coupling steps).
+    mg1, mg2 = _enveloped_mg1(tmp_path), make_motor(MG2_SPEC, "param-pm100")
+    designs = np.array([[2.4, 1.8, 4.1], [2.6, 1.9, 3.7], [2.0, 1.05, 4.5]])
+    res = simulate_dual(load_cycle("WLTC"), paper_vehicle(auxiliary_power_w=0.0),
+                        DualMotorPowertrain(mg1, mg2, *designs.T), battery=None)
+    assert (res.mode == MODE_DUAL).sum() > 100
+    for motor, w, t in ((mg1, res.omega_mg1_rad_s, res.torque_mg1_nm), (mg2, res.omega_mg2_rad_s, res.torque_mg2_nm)):
+        assert np.all(np.abs(t) <= motor.max_torque_nm(w) * (1 + 1e-9) + 1e-9)
 
 
 @pytest.mark.parametrize(("rows", "message"), [

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from formulations.design import PAPER_OPTIMIZED_DESIGN, PRIMARY_DESIGN
 from formulations.errors import InputError
+from formulations.mode_capacity import coupling_torque_capacity_nm, mode_capacities_nm, single_mode_capacities_nm
 from formulations.motor_spec import max_torque_nm
 from formulations.planetary import (
     DualMotorPowertrain,
@@ -22,12 +23,9 @@ from formulations.planetary import (
     carrier_torque_nm,
     coupling_mg2_speed,
     coupling_speed_bounds,
-    coupling_torque_capacity_nm,
     coupling_torques,
     mg1_mode,
     mg2_mode,
-    mode_capacities_nm,
-    single_mode_capacities_nm,
     wheel_torque_nm,
 )
 from iotools.builders import MG1_SPEC, MG2_SPEC
