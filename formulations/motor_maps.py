@@ -120,6 +120,13 @@ class MapMotor(MotorModel):
         if grid.outside == "error":
             self._check_coverage()
 
+    @property
+    def data_notes(self) -> tuple[str, ...]:
+        """The model's notes (:attr:`MotorModel.data_notes`) and, for a ``"hold"`` grid, that the loss is held at
+        the data's edge beyond it."""
+        held = ("beyond its data the loss is held at the data's edge",) if self.grid.outside == "hold" else ()
+        return super().data_notes + held
+
     def loss_w(self, omega_rad_s, torque_nm):
         """Loss ≥ 0; zero where the torque command is zero (motor off). For maps whose quadrant is the
         sign of T·ω, reverse rotation is the mirror image: loss(−ω, T) = loss(ω, −T).
@@ -251,7 +258,8 @@ class MapMotor(MotorModel):
                 f"(map_scaling = {self.map_scaling!r}): {rad_s_to_rpm(speed[i]):.0f} rpm, {torque[i, j]:.2f} N·m "
                 f"(envelope there ±{top:.1f} N·m; {reach_text}) is outside its {self._range_text()}; the map is never "
                 "extrapolated: give a map that covers the envelope (rows down to zero speed and torque), an "
-                "envelope_file, or map_scaling = \"linear\""
+                "envelope_file, map_scaling = \"linear\", or map_outside = \"hold\" (the loss held at the data's "
+                "edge)"
             )
 
 

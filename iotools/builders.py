@@ -94,22 +94,23 @@ def build_motor(cfg: Config, which: str):
     Returns
     -------
     MotorModel
-        From :func:`iotools.components.make_motor`: the motor's own ``map_file`` (with ``envelope_file`` and
-        ``map_scaling``, default ``"none"``) when its section names one, else the ``[motors] model``.
+        From :func:`iotools.components.make_motor`: the motor's own ``map_file`` (with ``envelope_file``,
+        ``map_scaling``, default ``"none"``, and ``map_outside``, default ``"error"``) when its section names one,
+        else the ``[motors] model``.
     """
     section = f"motors.{which}"
     m = cfg.section(section)
     spec = build_motor_spec(cfg, which)
     scale = cfg.get("motors", "loss_scale")
     if "map_file" not in m:
-        extra = [k for k in ("envelope_file", "map_scaling") if k in m]
+        extra = [k for k in ("envelope_file", "map_scaling", "map_outside") if k in m]
         if extra:
             where = cfg.sources[section][extra[0]]
             raise InputError(f"{where}: [{section}] {extra[0]} needs a map_file in the same section")
         return make_motor(spec, cfg.get("motors", "model"), scale)
     envelope = config_path(cfg, section, "envelope_file") if "envelope_file" in m else None
     return make_motor(spec, loss_scale=scale, map_file=config_path(cfg, section, "map_file"), envelope_file=envelope,
-                      map_scaling=m.get("map_scaling", "none"))
+                      map_scaling=m.get("map_scaling", "none"), map_outside=m.get("map_outside", "error"))
 
 
 

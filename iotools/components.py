@@ -326,7 +326,7 @@ def _donor_contents(donor: str) -> tuple[bool, bool]:
 
 def make_motor(spec: MotorSpec, model: str = DEFAULT_MOTOR_MODEL, loss_scale: float = 1.0, *,
                map_file: str | Path | None = None, envelope_file: str | Path | None = None,
-               map_scaling: str = "none") -> MotorModel:
+               map_scaling: str = "none", map_outside: str = "error") -> MotorModel:
     """Build a motor model by name, or from the user's own map file.
 
     Parameters
@@ -344,13 +344,16 @@ def make_motor(spec: MotorSpec, model: str = DEFAULT_MOTOR_MODEL, loss_scale: fl
         ``speed_rpm, max_torque_nm[, min_torque_nm]``: overrides the spec's torque limits (with a map file only).
     map_scaling : {"none", "linear"}
         The own map as given (its data must cover the motor's envelope) or scaled by ADVISOR's rule.
+    map_outside : {"error", "hold"}
+        Where the motor's envelope reaches beyond the own map's data: refuse (the default: never extrapolated) or
+        hold the loss at the data's edge, as the shipped donors do (recorded in the model's ``data_notes``).
 
     Returns
     -------
     MotorModel
     """
     if map_file is not None:
-        grid = read_motor_map(map_file)
+        grid = read_motor_map(map_file, outside=map_outside)
         envelope = read_torque_envelope(envelope_file) if envelope_file is not None else None
         return MapMotor(spec, grid, f"{OWN_MAP_PREFIX}{Path(map_file).name}", map_scaling, loss_scale, envelope)
     if envelope_file is not None:

@@ -21,7 +21,7 @@ from formulations.battery import MAX_CAPACITY_AH, MAX_N_SERIES, MAX_PACK_VOLTAGE
 from formulations.cycle import TRACE_RULES
 from formulations.design import K_BOUNDS
 from formulations.errors import InputError
-from formulations.motor_maps import MAP_SCALINGS
+from formulations.motor_maps import MAP_OUTSIDE, MAP_SCALINGS
 from formulations.motor_spec import MAX_MOTOR_POWER_W, MAX_MOTOR_SPEED_RPM, MAX_MOTOR_TORQUE_NM
 from formulations.policies import POLICY_NAMES
 from formulations.strategy import MAX_SPLIT_POINTS, SPLIT_METHODS
@@ -105,6 +105,7 @@ _MOTOR = {
     "map_file": Key(str, what="a map CSV path", required=False),
     "envelope_file": Key(str, what="an envelope CSV path", required=False),
     "map_scaling": Key(str, choices=MAP_SCALINGS, required=False),
+    "map_outside": Key(str, choices=MAP_OUTSIDE, required=False),
 }
 SCHEMA: dict[str, dict[str, Key]] = {
     "vehicle": {

@@ -42,8 +42,9 @@ include and then discard.
 
 The mask is taken as given: where a file's ``inside_envelope`` drops the nodes next to its own envelope
 (e.g. EPA's 2010 Prius MG2 at 0 rpm: −200 N·m is outside its −199.84 N·m limit), the data end below that
-envelope and a motor with that envelope is refused there. The shipped EPA/ORNL donors
-(:mod:`iotools.components`, ``map-epa150`` ...) are built with ``outside="hold"`` instead.
+envelope and a motor with that envelope is refused there, unless the user sets ``map_outside = "hold"``
+(``outside="hold"`` here: the loss held at the data's edge, recorded in the model's ``data_notes``), as the
+shipped EPA/ORNL donors (:mod:`iotools.components`, ``map-epa150`` ...) are built.
 """
 
 from __future__ import annotations

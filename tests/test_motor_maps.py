@@ -467,8 +467,12 @@ def test_a_bad_map_through_the_cli_exits_2_with_one_line(tmp_path, monkeypatch, 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "scaling.toml").write_text('[motors.mg2]\nmap_file = "bad.csv"\nmap_scaling = "cubic"\n')
     (tmp_path / "envelope.toml").write_text('[motors.mg1]\nenvelope_file = "env.csv"\n')
+    (tmp_path / "outside.toml").write_text('[motors.mg1]\nmap_outside = "hold"\n')
+    (tmp_path / "outside2.toml").write_text('[motors.mg2]\nmap_file = "bad.csv"\nmap_outside = "clamp"\n')
     cases = (("scaling.toml", r"scaling\.toml: \[motors\.mg2\] map_scaling: must be one of none, linear"),
-             ("envelope.toml", r"envelope\.toml: \[motors\.mg1\] envelope_file needs a map_file"))
+             ("envelope.toml", r"envelope\.toml: \[motors\.mg1\] envelope_file needs a map_file"),
+             ("outside.toml", r"outside\.toml: \[motors\.mg1\] map_outside needs a map_file"),
+             ("outside2.toml", r"outside2\.toml: \[motors\.mg2\] map_outside: must be one of error, hold"))
     for config, message in cases:
         capsys.readouterr()
         with pytest.raises(SystemExit) as stop:
@@ -476,3 +480,24 @@ def test_a_bad_map_through_the_cli_exits_2_with_one_line(tmp_path, monkeypatch, 
         err = capsys.readouterr().err.strip().splitlines()
         assert stop.value.code == 2 and len(err) == 1
         assert re.search(message, err[0]), err[0]
+
+
+def test_epa_files_as_an_own_map_need_map_outside_hold(tmp_path):
+    # EPA's 2010 Prius MG2 map and its own envelope: the map's inside_envelope rows end below that envelope (at
+    # 0 rpm the data reach 190 N·m, the envelope 199.84), so as an own map it is refused unless the user accepts
+    # the loss held at the data's edge there (map_outside = "hold", recorded in the model's notes).
+    from iotools.paths import COMPONENTS_DIR
+
+    spec = MotorSpec("prius-mg2", 30e3, 60.6e3, 143.2, 201.0, 2000.0, 13000.0)
+    files = {"map_file": COMPONENTS_DIR / "epa_alpha_2010_prius_mg2_map_long.csv",
+             "envelope_file": COMPONENTS_DIR / "epa_alpha_2010_prius_mg2_torque_envelope.csv"}
+    with pytest.raises(InputError, match=r"does not cover the motor's envelope.*map_outside = \"hold\""):
+        make_motor(spec, **files)
+    motor = make_motor(spec, **files, map_outside="hold")
+    assert "beyond its data the loss is held at the data's edge" in motor.data_notes
+    w = np.linspace(0.0, spec.max_speed_rad_s, 60)
+    t = 0.999 * motor.max_torque_nm(w)
+    loss = motor.loss_w(np.concatenate([w, w]), np.concatenate([t, -t]))
+    assert np.all(np.isfinite(loss)) and np.all(loss > 0)  # the whole envelope, both quadrants
+    with pytest.raises(InputError, match="outside must be one of"):
+        make_motor(spec, **files, map_outside="extrapolate")
