@@ -247,6 +247,9 @@ def simulate_pack(pack: BatteryPack, power_w, dt_s, soc_init: float) -> PackTrac
     if asked.ndim != 2 or dt.shape != asked.shape[1:]:
         raise InputError(f"battery: power_w {asked.shape} and dt_s {dt.shape} must be (n_designs, n_steps) and "
                          "(n_steps,)")
+    if not np.isfinite(asked).all():  # the compiled loop's min/max would not carry a NaN through
+        d, k = np.argwhere(~np.isfinite(asked))[0]
+        raise InputError(f"battery: power_w is not finite at design {d}, step {k}: {asked[d, k]!r}")
     out = _pack_recursion(np.ascontiguousarray(asked), np.ascontiguousarray(dt), float(soc_init),
                           np.ascontiguousarray(pack.cell.soc, dtype=float), pack.ocv_table_v, pack.r_dis_table_ohm,
                           pack.r_chg_table_ohm, S_PER_H * pack.capacity_ah, pack.soc_min, pack.soc_max,

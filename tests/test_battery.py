@@ -207,3 +207,9 @@ def test_soc_drops_by_charge_over_capacity():
     p = (u - 145.0 * r) * 145.0
     trace = simulate_pack(paper_pack(), [[p]], [36.0], 0.9)
     assert float(trace.soc[0, 1]) == pytest.approx(0.9 - 145.0 * 36.0 / (3600.0 * 145.0), rel=1e-12)  # 1 C, 36 s
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+def test_non_finite_power_is_an_error_not_a_clipped_value(bad):
+    with pytest.raises(InputError, match=r"power_w is not finite at design 1, step 2"):
+        simulate_pack(paper_pack(), [[1e3, 1e3, 1e3], [1e3, 1e3, bad]], [1.0, 1.0, 1.0], 0.9)
