@@ -258,7 +258,7 @@ def simulate_pack(pack: BatteryPack, power_w, dt_s, soc_init: float) -> PackTrac
     return PackTrace(current, u, r, soc, current * current * r, over, p, limited)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")  # division as numpy: inf/NaN, no exception
 def _pack_recursion(asked, dt, soc_init, soc_table, ocv_table, r_dis_table, r_chg_table, charge_as, soc_min,
                     soc_max, p_dis_max, p_chg_max):  # pragma: no cover - compiled; tested through simulate_pack
     """Eqs. (24)–(25) step by step for each design (Rint: ``P = (U − I·R)·I``, ``I = 2P/(U + √(U² − 4RP))``).
